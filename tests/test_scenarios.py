@@ -111,10 +111,19 @@ def test_neighbouring_bubbles_do_not_overlap():
     thickness between the mid-lines) instead of letting the loops overlap."""
     t0, r0 = 0.3e-3, 5e-3
     gap = 2 * r0 + t0 + 0.05e-3
-    loops = [{"shape": "circle", "radius": r0, "center": [x, 20e-3], "membrane": {"bending": False}}
-             for x in (0.0, gap)]
-    r = tisim.simulate(tisim.load_scene({"fingertip": None, "bubbles": loops, "gas": {"initial_pressure_ratio": 0.5},
-                                         "mesh": {"element_size": 0.5e-3}}))
+    loops = [
+        {"shape": "circle", "radius": r0, "center": [x, 20e-3], "membrane": {"bending": False}} for x in (0.0, gap)
+    ]
+    r = tisim.simulate(
+        tisim.load_scene(
+            {
+                "fingertip": None,
+                "bubbles": loops,
+                "gas": {"initial_pressure_ratio": 0.5},
+                "mesh": {"element_size": 0.5e-3},
+            }
+        )
+    )
     assert r.converged, r.failure
     m = r.model
     a, b = (r.node_positions()[m.bubble_nodes(i)] for i in (0, 1))

@@ -1,4 +1,4 @@
-"""Command line: `tisim run SCENE.yaml [-o OUTDIR] [--set key=value ...]`.
+"""Command line: `tisim run | sweep | optimize | reproduce` (see `tisim --help`).
 
 Exit codes: 0 converged, 2 bad input (one line naming file, key and
 expectation), 3 numerical failure or no convergence (outputs up to the last
@@ -19,6 +19,9 @@ EPILOG = """examples:
   tisim run scenes/single_bubble.yaml
   tisim run scenes/single_bubble.yaml -o out/p07 --set gas.initial_pressure_ratio=0.7
   tisim run scenes/double_bubble.yaml --set mesh.element_size=0.3e-3 --set bubbles.0.base=free
+  tisim sweep scenes/single_bubble.yaml --param gas.initial_pressure_ratio=0,0.3,0.7 -j 2
+  tisim optimize scenes/single_bubble.yaml --param gas.initial_pressure_ratio --range 0,0.8
+  tisim reproduce --quick
 
 exit codes: 0 ok, 2 bad input, 3 numerical failure or no convergence"""
 
@@ -49,24 +52,151 @@ def _parser() -> argparse.ArgumentParser:
         help="override a scene key, e.g. gas.initial_pressure_ratio=0.3 (repeatable)",
     )
     run.add_argument("-q", "--quiet", action="store_true", help="print only the final summary line")
+
+    sw = sub.add_parser("sweep", help="run a grid over scene keys in parallel; writes sweep.csv and overlays")
+    sw.add_argument("scene", help="scene YAML file")
+    sw.add_argument(
+        "--param", action="append", required=True, metavar="KEY=V1,V2,...", help="a swept key (repeatable: grid)"
+    )
+    _common(sw)
+
+    op = sub.add_parser("optimize", help="find the value of a key that minimises the contact stiffness")
+    op.add_argument("scene", help="scene YAML file")
+    op.add_argument(
+        "--param", default="gas.initial_pressure_ratio", metavar="KEY", help="the key searched (default %(default)s)"
+    )
+    op.add_argument("--range", default="0,0.8", metavar="LO,HI", help="search range (default %(default)s)")
+    op.add_argument("--tol", type=float, default=0.01, help="tolerance on the minimiser (default %(default)s)")
+    op.add_argument(
+        "--stiffness",
+        choices=("secant", "tangent"),
+        default="secant",
+        help="secant F(d_max)/d_max (default) or tangent dF/dd at --at-force",
+    )
+    op.add_argument("--at-force", type=float, default=None, metavar="F", help="force for the tangent stiffness [N/m]")
+    op.add_argument("--points", type=int, default=5, help="initial grid points (default %(default)s)")
+    _common(op)
+
+    rp = sub.add_parser(
+        "reproduce", help="reproduce the study: curves, minimum-stiffness pressures, figures, report.md"
+    )
+    rp.add_argument("-o", "--outdir", default="out/reproduce", help="output folder (default %(default)s)")
+    rp.add_argument("--quick", action="store_true", help="coarse mesh and increments (under 2 minutes)")
+    rp.add_argument("-j", "--jobs", type=int, default=None, help="parallel processes (default: the number of cores)")
+    rp.add_argument(
+        "--scenes", default=None, help="folder with single_bubble.yaml and double_bubble.yaml (default ./scenes)"
+    )
+    rp.add_argument("-q", "--quiet", action="store_true", help="print only the final lines")
     return p
+
+
+def _common(sp) -> None:
+    sp.add_argument("-o", "--outdir", default=None, help="output folder (default: out/<scene name>_<command>)")
+    sp.add_argument("-j", "--jobs", type=int, default=None, help="parallel processes (default: the number of cores)")
+    sp.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scene key in every case (repeatable)",
+    )
+    sp.add_argument("-q", "--quiet", action="store_true", help="print only the final lines")
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    if args.command == "run":
-        return _run(args)
-    return EXIT_INPUT
-
-
-def _run(args) -> int:
-    from .scene import SceneError, load_scene
+    from .scene import SceneError
 
     try:
-        scene = load_scene(args.scene, args.overrides)
+        return {"run": _run, "sweep": _sweep, "optimize": _optimize, "reproduce": _reproduce}[args.command](args)
     except SceneError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
+
+
+def _say(args):
+    return (lambda msg: None) if args.quiet else (lambda msg: print(msg, flush=True))
+
+
+def _case_line(say):
+    def cb(k, n, r):
+        s = r.summary
+        say(
+            f"  [{k}/{n}] {r.case.name}: F = {s['force_at_max_displacement_N_per_m']:.4g} N/m, "
+            f"stiffness {s['secant_stiffness_N_per_m2']:.4g} N/m^2, {s['wall_time_s']:.0f} s"
+            + ("" if r.converged else f", NOT CONVERGED: {s['failure']}")
+        )
+
+    return cb
+
+
+def _default_out(args, scene_path: str, command: str) -> Path:
+    return Path(args.outdir) if args.outdir else Path("out") / f"{Path(scene_path).stem}_{command}"
+
+
+def _sweep(args) -> int:
+    from .sweep import parse_param, sweep
+
+    params = [parse_param(t) for t in args.param]
+    out = _default_out(args, args.scene, "sweep")
+    res = sweep(args.scene, params, out, args.jobs, args.overrides, _case_line(_say(args)))
+    failed = [c.case.name for c in res.cases if not c.converged]
+    print(
+        f"sweep: {len(res.cases)} cases -> {out / 'sweep.csv'}"
+        + (f"; not converged: {', '.join(failed)}" if failed else "")
+    )
+    return EXIT_NUMERICAL if failed else EXIT_OK
+
+
+def _optimize(args) -> int:
+    from .optimize import minimize_stiffness
+    from .scene import SceneError
+
+    try:
+        lo, hi = (float(v) for v in args.range.split(","))
+    except ValueError:
+        raise SceneError(f"--range: {args.range}: expected LO,HI (two numbers)") from None
+    out = _default_out(args, args.scene, "optimize")
+    res = minimize_stiffness(
+        args.scene,
+        args.param,
+        lo,
+        hi,
+        out,
+        tol=args.tol,
+        kind=args.stiffness,
+        at_force=args.at_force,
+        points=args.points,
+        jobs=args.jobs,
+        overrides=args.overrides,
+        progress=_case_line(_say(args)),
+    )
+    print(f"optimize: {res.describe()} -> {out / 'optimize.json'}")
+    if res.failed:
+        print(
+            f"error: {len(res.failed)} runs did not converge: " + ", ".join(f"{e.x:g}" for e in res.failed),
+            file=sys.stderr,
+        )
+    return EXIT_OK if res.converged and not res.failed else EXIT_NUMERICAL
+
+
+def _reproduce(args) -> int:
+    from .reproduce import reproduce
+
+    data = reproduce(args.outdir, quick=args.quick, jobs=args.jobs, scene_dir=args.scenes, progress=_say(args))
+    for c in data["claims"]:
+        print(f"  {c['verdict']:>18}: {c['claim']}  (study {c['study']}; ours {c['ours']})")
+    print(
+        f"reproduce ({data['resolution']}): {Path(args.outdir) / 'report.md'}, {len(data['figures'])} figures, {data['wall_time_s']:.0f} s"
+    )
+    return EXIT_OK
+
+
+def _run(args) -> int:
+    from .scene import load_scene
+
+    scene = load_scene(args.scene, args.overrides)
     from .quasistatic import simulate
 
     outdir = Path(args.outdir) if args.outdir else Path("out") / scene.name

@@ -1,4 +1,5 @@
-"""Result of a run (numpy arrays) and its files: history.csv, summary.json, force-displacement PNG.
+"""Result of a run (numpy arrays) and its files: history.csv, summary.json, fields.npz
+(mesh and per-increment fields, read back with `load_fields`), force-displacement PNG.
 
 Files are written under a temporary name and renamed into place, so an
 interrupted run never leaves a half-written file behind.
@@ -7,6 +8,7 @@ interrupted run never leaves a half-written file behind.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import os
@@ -71,7 +73,27 @@ class Result:
         """(E,) J - 1 of every solid element (mean dilatation)."""
         return self.frames_J[frame] - 1.0
 
+    def fields(self) -> "Fields":
+        m = self.model
+        return Fields(
+            node_X=m.node_X,
+            elem_nodes=m.elem_nodes,
+            elem_layer=m.elem_layer,
+            elem_depth=m.elem_depth,
+            seg_nodes=m.seg_nodes,
+            bone_nodes=m.bone_nodes,
+            n_finger_nodes=m.n_finger_nodes,
+            force_factor=m.force_factor,
+            displacement=self.displacement,
+            force=self.force,
+            frames_u=self.frames_u,
+            frames_J=self.frames_J,
+            u_touch=self.u_touch,
+        )
+
     def write(self, outdir) -> Path:
+        """Write history.csv, fields.npz, summary.json (last: its presence marks a complete
+        output) and the force-displacement PNG into `outdir`."""
         out = Path(outdir)
         out.mkdir(parents=True, exist_ok=True)
         buf = io.StringIO()
@@ -79,11 +101,63 @@ class Result:
         w.writerow(self.columns)
         for k in range(len(self.displacement)):
             w.writerow([_fmt(self.history[c][k]) for c in self.columns])
-        _atomic_write(out / "history.csv", buf.getvalue())
-        _atomic_write(out / "summary.json", json.dumps(self.summary, indent=2, default=_json_default) + "\n")
+        atomic_write_text(out / "history.csv", buf.getvalue())
+        self.fields().save(out / "fields.npz")
+        atomic_write_text(out / "summary.json", json.dumps(self.summary, indent=2, default=_json_default) + "\n")
         if len(self.displacement):
             plot_force_displacement([self], out / "force_displacement.png", title=self.scene.name)
         return out
+
+
+@dataclass(frozen=True)
+class Fields:
+    """Mesh and per-increment fields of a run, enough to draw and interpolate maps.
+    Row k of `frames_u`/`frames_J` is converged increment k (k = 0: touching, d = 0)."""
+
+    node_X: np.ndarray  # (N, 2) m: reference positions (fingertip nodes first, then membranes)
+    elem_nodes: np.ndarray  # (E, 4) int
+    elem_layer: np.ndarray  # (E,) int: LAYER_NAMES index
+    elem_depth: np.ndarray  # (E,) m: element centre depth below the outer surface
+    seg_nodes: np.ndarray  # (S, 2) int: membrane segments
+    bone_nodes: np.ndarray  # (Nb,) int
+    n_finger_nodes: int
+    force_factor: float  # 2 for a half model
+    displacement: np.ndarray  # (K,) m: bone displacement per increment
+    force: np.ndarray  # (K,) N/m
+    frames_u: np.ndarray  # (K, N, 2) m: node displacements from node_X
+    frames_J: np.ndarray  # (K, E): element volume ratio
+    u_touch: np.ndarray  # (N, 2) m: displacements after inflation and placement
+
+    def save(self, path) -> None:
+        path = Path(path)
+        tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **{f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
+        os.replace(tmp, path)
+
+    @classmethod
+    def load(cls, path) -> "Fields":
+        with np.load(path) as z:
+            kw = {f.name: z[f.name] for f in dataclasses.fields(cls)}
+        kw["n_finger_nodes"] = int(kw["n_finger_nodes"])
+        kw["force_factor"] = float(kw["force_factor"])
+        return cls(**kw)
+
+    def at_force(self, force: float) -> tuple[float, np.ndarray, np.ndarray]:
+        """(d, u, J) at exactly `force`, linear in the load between the two converged
+        increments that bracket it (ValueError if the curve never reaches it)."""
+        F = self.force
+        above = np.flatnonzero(F >= force)
+        if len(above) == 0 or above[0] == 0:
+            raise ValueError(f"force {force:g} N/m is not bracketed by the curve (range {F.min():.4g}..{F.max():.4g})")
+        k = int(above[0])
+        t = (force - F[k - 1]) / (F[k] - F[k - 1])
+        lerp = lambda a: (1.0 - t) * a[k - 1] + t * a[k]  # noqa: E731
+        return float(lerp(self.displacement)), lerp(self.frames_u), lerp(self.frames_J)
+
+
+def load_fields(outdir) -> Fields:
+    return Fields.load(Path(outdir) / "fields.npz")
 
 
 def _fmt(v: float) -> str:
@@ -98,7 +172,7 @@ def _json_default(o):
     raise TypeError(type(o))
 
 
-def _atomic_write(path: Path, text: str) -> None:
+def atomic_write_text(path: Path, text: str) -> None:
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     tmp.write_text(text)
     os.replace(tmp, path)
@@ -137,7 +211,10 @@ def _summary(run, history: dict, wall_time: float, arch: str) -> dict:
             }
         )
     pen = history.get("penetration_m", np.zeros(1))
+    from . import __version__
+
     return {
+        "tisim_version": __version__,
         "scene": s.name,
         "converged": bool(run.converged),
         "failure": run.failure,
@@ -188,7 +265,15 @@ def plot_force_displacement(results: list, path, title: str = "", labels: list |
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    tmp = Path(path).with_name(f".{Path(path).name}.tmp{os.getpid()}.png")
+    save_figure(fig, path)
+
+
+def save_figure(fig, path) -> None:
+    """Save a matplotlib figure under a temporary name, rename it into place, close it."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}{path.suffix}")
     fig.savefig(tmp)
     plt.close(fig)
     os.replace(tmp, path)

@@ -1,0 +1,51 @@
+"""Measures on a force-displacement curve (arrays of converged increments, d in m, F in N/m).
+
+The contact stiffness of the study is a secant F(d_max) / d_max; a tangent
+dF/dd at a given force is the alternative a designer may prefer (the feel of a
+cell at a grip force). Both are plane-strain values in N/m^2.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+STIFFNESS_KINDS = ("secant", "tangent")
+
+
+def secant_stiffness(d: np.ndarray, F: np.ndarray) -> float:
+    """F / d at the last converged increment."""
+    if len(d) < 2 or d[-1] <= 0:
+        return float("nan")
+    return float(F[-1] / d[-1])
+
+
+def displacement_at_force(d: np.ndarray, F: np.ndarray, force: float) -> float:
+    """d where the piecewise-linear curve first reaches `force` (nan if it never does)."""
+    above = np.flatnonzero(F >= force)
+    if len(above) == 0 or above[0] == 0:
+        return float("nan")
+    k = int(above[0])
+    t = (force - F[k - 1]) / (F[k] - F[k - 1])
+    return float(d[k - 1] + t * (d[k] - d[k - 1]))
+
+
+def tangent_stiffness_at_force(d: np.ndarray, F: np.ndarray, force: float) -> float:
+    """dF/dd at `force`: slope of the parabola through the three increments nearest
+    to where the curve reaches it (second order in the increment size); nan if the
+    curve never reaches `force`."""
+    x = displacement_at_force(d, F, force)
+    if not np.isfinite(x) or len(d) < 3:
+        return float("nan")
+    k = int(np.clip(np.searchsorted(d, x), 1, len(d) - 2))
+    c = np.polyfit(d[k - 1 : k + 2], F[k - 1 : k + 2], 2)
+    return float(2.0 * c[0] * x + c[1])
+
+
+def stiffness(d: np.ndarray, F: np.ndarray, kind: str = "secant", at_force: float | None = None) -> float:
+    if kind == "secant":
+        return secant_stiffness(d, F)
+    if kind == "tangent":
+        if at_force is None:
+            raise ValueError("tangent stiffness needs a force (at_force)")
+        return tangent_stiffness_at_force(d, F, at_force)
+    raise ValueError(f"stiffness kind {kind!r}: expected one of {STIFFNESS_KINDS}")

@@ -1,0 +1,237 @@
+"""Find the value of one scene key (default: the initial pressure ratio) that
+minimises the contact stiffness, by a bracketing search over real runs.
+
+    tisim optimize SCENE.yaml --param gas.initial_pressure_ratio --range 0,0.8
+
+Search: evaluate `points` equally spaced values over the range (in parallel);
+then, round by round, take the best value x_b and its sampled neighbours
+x_a < x_b < x_c, and evaluate the midpoints of [x_a, x_b] and [x_b, x_c] (the
+thirds of the one interval when x_b is a bound of the range). The bracket
+halves each round. It stops when both neighbours are within `tol` of x_b: for a
+stiffness that is unimodal over the range the minimiser then lies within `tol`
+of the reported value. A sampled curve that is not unimodal is reported.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .curves import stiffness
+from .result import atomic_write_text, save_figure
+from .scene import SceneError
+from .sweep import Case, CaseResult, SceneSource, run_cases
+
+MAX_ROUNDS = 12
+
+
+@dataclass
+class Evaluation:
+    x: float
+    stiffness: float  # N/m^2 (nan if the run did not converge)
+    case: CaseResult | None = None
+    round: int = 0
+
+
+@dataclass
+class OptimizeResult:
+    param: str
+    lo: float
+    hi: float
+    tol: float
+    kind: str  # secant | tangent
+    at_force: float | None
+    evaluations: list = field(default_factory=list)  # Evaluation, sorted by x
+    rounds: int = 0
+
+    @property
+    def best(self) -> Evaluation:
+        ok = [e for e in self.evaluations if np.isfinite(e.stiffness)]
+        return min(ok, key=lambda e: e.stiffness)
+
+    @property
+    def bracket(self) -> tuple[float, float]:
+        xs = [e.x for e in self.evaluations if np.isfinite(e.stiffness)]
+        b = xs.index(self.best.x)
+        return xs[max(b - 1, 0)], xs[min(b + 1, len(xs) - 1)]
+
+    @property
+    def converged(self) -> bool:
+        a, c = self.bracket
+        x = self.best.x
+        return max(x - a, c - x) <= self.tol * (1 + 1e-9)
+
+    @property
+    def at_bound(self) -> bool:
+        return self.best.x in (self.lo, self.hi)
+
+    @property
+    def unimodal(self) -> bool:
+        """Sampled stiffness falls to the best value and rises after it."""
+        k = np.array([e.stiffness for e in self.evaluations if np.isfinite(e.stiffness)])
+        b = int(np.argmin(k))
+        return bool(np.all(np.diff(k[: b + 1]) <= 0) and np.all(np.diff(k[b:]) >= 0))
+
+    @property
+    def failed(self) -> list:
+        return [e for e in self.evaluations if not np.isfinite(e.stiffness)]
+
+    def describe(self) -> str:
+        b = self.best
+        a, c = self.bracket
+        where = " (at the bound of the range)" if self.at_bound else ""
+        shape = "" if self.unimodal else "; WARNING: the sampled stiffness is not unimodal"
+        state = "converged" if self.converged else "NOT converged"
+        return (
+            f"{self.param} = {b.x:.4g}{where} minimises the {self.kind} stiffness: {b.stiffness:.5g} N/m^2; "
+            f"bracket [{a:.4g}, {c:.4g}], tolerance {self.tol:g}, {len(self.evaluations)} runs in "
+            f"{self.rounds} rounds, {state}{shape}"
+        )
+
+    def to_dict(self) -> dict:
+        a, c = self.bracket
+        return {
+            "param": self.param,
+            "range": [self.lo, self.hi],
+            "tolerance": self.tol,
+            "stiffness": self.kind,
+            "at_force_N_per_m": self.at_force,
+            "best_value": self.best.x,
+            "best_stiffness_N_per_m2": self.best.stiffness,
+            "bracket": [a, c],
+            "converged": self.converged,
+            "at_bound": self.at_bound,
+            "unimodal": self.unimodal,
+            "runs": len(self.evaluations),
+            "rounds": self.rounds,
+            "evaluations": [
+                {
+                    "value": e.x,
+                    "stiffness_N_per_m2": e.stiffness,
+                    "round": e.round,
+                    "case": e.case.case.name if e.case else "",
+                }
+                for e in self.evaluations
+            ],
+        }
+
+
+def case_stiffness(case: CaseResult, kind: str, at_force: float | None) -> float:
+    if not case.converged:
+        return float("nan")
+    return stiffness(case.displacement, case.force, kind, at_force)
+
+
+def minimize_stiffness(
+    scene: SceneSource,
+    param: str,
+    lo: float,
+    hi: float,
+    outdir,
+    tol: float = 0.01,
+    kind: str = "secant",
+    at_force: float | None = None,
+    points: int = 5,
+    jobs: int | None = None,
+    overrides=(),
+    known: list[tuple[float, CaseResult]] = (),
+    progress=None,
+) -> OptimizeResult:
+    """Bracketing search (module docstring). `known` are (value, CaseResult) pairs
+    already run with the same scene and overrides; they seed the search instead of
+    the initial grid. Each run's folder is written under `outdir/cases`."""
+    if not hi > lo:
+        raise SceneError(f"--range: {lo:g},{hi:g}: expected lo < hi")
+    if not tol > 0:
+        raise SceneError(f"--tol: {tol:g}: expected a positive tolerance")
+    if kind == "tangent" and at_force is None:
+        raise SceneError("--stiffness tangent: needs --at-force F (N/m)")
+    outdir = Path(outdir)
+    res = OptimizeResult(param, lo, hi, tol, kind, at_force)
+    for x, c in known:
+        res.evaluations.append(Evaluation(float(x), case_stiffness(c, kind, at_force), c, 0))
+    if not res.evaluations:
+        _evaluate(res, list(np.linspace(lo, hi, max(points, 3))), scene, overrides, outdir, jobs, 0, progress)
+    while not _settled(res) and res.rounds < MAX_ROUNDS:
+        res.rounds += 1
+        _evaluate(res, _next_points(res), scene, overrides, outdir, jobs, res.rounds, progress)
+    write_outputs(res, outdir)
+    return res
+
+
+def _settled(res: OptimizeResult) -> bool:
+    if not any(np.isfinite(e.stiffness) for e in res.evaluations):
+        return True  # nothing converged: nothing to refine
+    return res.converged
+
+
+def _next_points(res: OptimizeResult) -> list[float]:
+    b = res.best.x
+    a, c = res.bracket
+    if a == b:  # best at the lower end of the samples
+        return [b + (c - b) / 3, b + 2 * (c - b) / 3]
+    if c == b:
+        return [a + (b - a) / 3, a + 2 * (b - a) / 3]
+    return [x for x in ((a + b) / 2, (b + c) / 2) if max(abs(x - a), abs(x - c)) > 0]
+
+
+def _evaluate(res, xs, scene, overrides, outdir, jobs, rnd, progress) -> None:
+    seen = {round(e.x, 12) for e in res.evaluations}
+    xs = [float(x) for x in xs if round(float(x), 12) not in seen]
+    short = res.param.split(".")[-1]
+    cases = [
+        Case(
+            f"{len(res.evaluations) + i:03d}_{short}={x:.6g}",
+            scene,
+            ((res.param, repr(round(x, 12))),),
+            tuple(overrides),
+        )
+        for i, x in enumerate(xs)
+    ]
+    for x, c in zip(xs, run_cases(cases, outdir / "cases", jobs, progress)):
+        res.evaluations.append(Evaluation(x, case_stiffness(c, res.kind, res.at_force), c, rnd))
+    res.evaluations.sort(key=lambda e: e.x)
+
+
+def write_outputs(res: OptimizeResult, outdir: Path) -> None:
+    outdir.mkdir(parents=True, exist_ok=True)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow([res.param, f"{res.kind}_stiffness_N_per_m2", "round", "case"])
+    for e in res.evaluations:
+        w.writerow([f"{e.x:.10g}", f"{e.stiffness:.10g}", e.round, e.case.case.name if e.case else ""])
+    atomic_write_text(outdir / "optimize.csv", buf.getvalue())
+    atomic_write_text(outdir / "optimize.json", json.dumps(res.to_dict(), indent=2) + "\n")
+    plot_search(res, outdir / "optimize.png")
+
+
+def stiffness_label(kind: str, at_force: float | None) -> str:
+    if kind == "tangent":
+        return f"tangent stiffness dF/dd at F = {at_force:g} N/m [N/m$^2$]"
+    return "secant stiffness F(d_max)/d_max [N/m$^2$]"
+
+
+def plot_search(res: OptimizeResult, path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = [e for e in res.evaluations if np.isfinite(e.stiffness)]
+    fig, ax = plt.subplots(figsize=(5.5, 4.0), dpi=120)
+    ax.plot([e.x for e in ok], [e.stiffness for e in ok], "-", color="0.6", lw=1)
+    sc = ax.scatter([e.x for e in ok], [e.stiffness for e in ok], c=[e.round for e in ok], cmap="viridis", zorder=3)
+    fig.colorbar(sc, ax=ax, label="search round")
+    b = res.best
+    ax.plot([b.x], [b.stiffness], "r*", ms=14, zorder=4, label=f"minimum {res.param.split('.')[-1]} = {b.x:.3g}")
+    ax.set_xlabel(res.param)
+    ax.set_ylabel(stiffness_label(res.kind, res.at_force))
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    save_figure(fig, path)

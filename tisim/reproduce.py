@@ -1,0 +1,600 @@
+"""Reproduce the study (Med. Eng. Phys. 34(3):386-393, 2012) with one command.
+
+    tisim reproduce [-o OUTDIR] [--quick] [-j N]
+
+1. runs both configurations (scenes/single_bubble.yaml, scenes/double_bubble.yaml)
+   at the study's initial pressures to its 3 mm displacement;
+2. finds each one's minimum-stiffness pressure with the bracketing search of
+   `tisim.optimize`, seeded with those curves;
+3. evaluates the fields at exactly the reference force F = 104 N/m (linear in the
+   load between the two converged increments that bracket it; a curve that stops
+   below it is rerun further with the same increment size) for dp0 = 0, the
+   study's minimum-stiffness pressure and ours;
+4. writes the figures, `reproduction.json` (every number) and `report.md` (one
+   row per claim of the study, with its value, ours and a verdict).
+
+Both configurations run as half models (the single bubble is centred on the
+symmetry line; the full model gives the same force within 0.04 %, see
+tests/test_scenarios.py). `--quick` uses 0.8 mm elements and 0.5 mm increments.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .curves import displacement_at_force, secant_stiffness
+from .mesh.fingertip import INNER_SKIN, LAYER_NAMES, OUTER_SKIN, SOFT_TISSUE
+from .optimize import minimize_stiffness
+from .result import Fields, atomic_write_text, load_fields
+from .scene import SceneError, load_scene
+from .sweep import Case, CaseResult, run_cases
+
+REFERENCE_FORCE = 104.0  # N/m: the study's reference load (its Figs. 5, 6)
+PRESSURE_KEY = "gas.initial_pressure_ratio"
+
+
+@dataclass(frozen=True)
+class Setup:
+    name: str
+    scene_file: str
+    pressures: tuple  # the study's dp0 / p_at
+    study_min: float  # the study's minimum-stiffness dp0 / p_at
+
+
+SETUPS = (
+    Setup("single", "single_bubble.yaml", (0.0, 0.1, 0.3, 0.5, 0.7), 0.3),
+    Setup("double", "double_bubble.yaml", (0.0, 0.05, 0.1, 0.3, 0.5), 0.05),
+)
+
+
+@dataclass(frozen=True)
+class Resolution:
+    name: str
+    overrides: tuple
+    tol: float  # minimum-stiffness pressure tolerance (in dp0 / p_at)
+
+
+RESOLUTIONS = {
+    "full": Resolution("full", ("symmetry=half",), 0.01),
+    "quick": Resolution("quick", ("symmetry=half", "mesh.element_size=0.8e-3", "loading.increments=6"), 0.025),
+}
+
+
+def find_scene_dir(scene_dir=None) -> Path:
+    """The folder with the shipped scenes: the argument, else ./scenes, else the checkout's."""
+    for cand in [scene_dir, Path.cwd() / "scenes", Path(__file__).resolve().parents[1] / "scenes"]:
+        if cand is not None and all((Path(cand) / s.scene_file).is_file() for s in SETUPS):
+            return Path(cand)
+    raise SceneError(
+        f"--scenes: {scene_dir or './scenes'}: expected a folder with "
+        + " and ".join(s.scene_file for s in SETUPS)
+        + " (run from the tisim checkout or pass --scenes)"
+    )
+
+
+def reproduce(outdir, quick: bool = False, jobs: int | None = None, scene_dir=None, progress=None) -> dict:
+    """Run the whole reproduction into `outdir`; returns the reproduction.json content."""
+    t0 = time.perf_counter()
+    res = RESOLUTIONS["quick" if quick else "full"]
+    out = Path(outdir)
+    sdir = find_scene_dir(scene_dir)
+    say = progress or (lambda msg: None)
+
+    # 1. the study's pressure families
+    cases = [
+        Case(f"{s.name}_dp0={p:g}", str(sdir / s.scene_file), ((PRESSURE_KEY, repr(p)),), res.overrides)
+        for s in SETUPS
+        for p in s.pressures
+    ]
+    say(f"curves: {len(cases)} runs")
+    curves = run_cases(cases, out / "curves", jobs, _case_progress(say))
+    family = {s.name: [c for c in curves if c.case.name.startswith(s.name + "_")] for s in SETUPS}
+
+    # 2. minimum-stiffness pressure of each configuration
+    optimum = {}
+    for s in SETUPS:
+        say(f"optimize {s.name}: search over dp0/p_at in [0, {max(s.pressures):g}]")
+        optimum[s.name] = minimize_stiffness(
+            str(sdir / s.scene_file),
+            PRESSURE_KEY,
+            0.0,
+            max(s.pressures),
+            out / f"optimize_{s.name}",
+            tol=res.tol,
+            jobs=jobs,
+            overrides=res.overrides,
+            known=list(zip(s.pressures, family[s.name])),
+            progress=_case_progress(say),
+        )
+        say("  " + optimum[s.name].describe())
+
+    # 3. fields at the reference force
+    states = _reference_states(out, sdir, res, optimum, jobs, say)
+
+    # 4. outputs
+    data = _collect(res, family, optimum, states, time.perf_counter() - t0)
+    from . import figures
+
+    figures.write_all(out, data, family, optimum, states, REFERENCE_FORCE)
+    data["figures"] = sorted(p.name for p in out.glob("*.png"))
+    data["wall_time_s"] = time.perf_counter() - t0
+    atomic_write_text(out / "reproduction.json", json.dumps(data, indent=2) + "\n")
+    atomic_write_text(out / "report.md", report_markdown(data))
+    return data
+
+
+def _case_progress(say):
+    def cb(k, n, r: CaseResult):
+        s = r.summary
+        say(
+            f"  [{k}/{n}] {r.case.name}: F = {s['force_at_max_displacement_N_per_m']:.4g} N/m at "
+            f"{s['max_displacement_m'] * 1e3:.3g} mm, {s['total_steps']} steps, {s['wall_time_s']:.0f} s"
+            + ("" if r.converged else f"  NOT CONVERGED: {s['failure']}")
+        )
+
+    return cb
+
+
+@dataclass
+class ReferenceState:
+    """A configuration at one pressure, interpolated to exactly the reference force."""
+
+    setup: str
+    pressure: float
+    role: str  # "zero", "study minimum", "our minimum" (joined when they coincide)
+    case_dir: Path
+    fields: Fields
+    d_ref: float  # m: bone displacement at the reference force
+    u: np.ndarray  # (N, 2) m
+    J: np.ndarray  # (E,)
+    extended: bool  # True: rerun beyond d_max to reach the force
+
+
+def _reference_states(out, sdir, res, optimum, jobs, say) -> list[ReferenceState]:
+    wanted = []  # (setup, pressure, role, CaseResult)
+    for s in SETUPS:
+        opt = optimum[s.name]
+        by_x = {round(e.x, 9): e.case for e in opt.evaluations}
+        roles: dict = {}
+        for p, role in ((0.0, "zero"), (s.study_min, "study minimum"), (opt.best.x, "our minimum")):
+            roles.setdefault(round(p, 9), []).append(role)
+        for p, rl in roles.items():
+            wanted.append((s, p, " / ".join(rl), by_x[p]))
+    # a curve that stops below the force is rerun further with the same increment size
+    reruns = []
+    for s, p, _, c in wanted:
+        if c.converged and c.force[-1] < REFERENCE_FORCE:
+            d_max, n = float(c.displacement[-1]), len(c.displacement) - 1
+            inc = d_max / n
+            reach = d_max * min(REFERENCE_FORCE / max(c.force[-1], 1e-9), 3.0) * 1.15
+            n_ext = int(math.ceil(reach / inc))
+            over = (f"loading.max_displacement={n_ext * inc!r}", f"loading.increments={n_ext}")
+            reruns.append(
+                Case(
+                    f"{s.name}_dp0={p:.6g}_to_{n_ext * inc * 1e3:.3g}mm",
+                    str(sdir / s.scene_file),
+                    ((PRESSURE_KEY, repr(p)),),
+                    res.overrides + over,
+                )
+            )
+    if reruns:
+        say(f"reference force: {len(reruns)} curves rerun beyond 3 mm to reach {REFERENCE_FORCE:g} N/m")
+    extended = (
+        {r.case.name.split("_to_")[0]: r for r in run_cases(reruns, out / "reference", jobs, _case_progress(say))}
+        if reruns
+        else {}
+    )
+    states = []
+    for s, p, role, c in wanted:
+        ext = extended.get(f"{s.name}_dp0={p:.6g}")
+        src = ext if ext is not None else c
+        f = load_fields(src.outdir)
+        try:
+            d_ref, u, J = f.at_force(REFERENCE_FORCE)
+        except ValueError as exc:
+            raise RuntimeError(f"{s.name} dp0/p_at = {p:g}: {exc}") from None
+        states.append(ReferenceState(s.name, p, role, src.outdir, f, d_ref, u, J, ext is not None))
+    return states
+
+
+# ----------------------------------------------------------------------------- measures
+
+
+BONE_ZONE = 1.0e-3  # m: the study reports a strain peak at the bone interface and one inside the tissue
+
+
+def strain_maximum(st: ReferenceState, min_bone_distance: float = 0.0) -> dict:
+    """Largest |J - 1| in the soft tissue among elements whose centre lies at least
+    `min_bone_distance` from the bone: value, layer, depth below the surface, and the
+    relative position between the skin / subcutaneous junction (0) and the bone (1).
+    With BONE_ZONE it finds the study's second, interior maximum."""
+    f = st.fields
+    centre = f.node_X[f.elem_nodes].mean(axis=1)
+    if len(f.bone_nodes):
+        bone = f.node_X[f.bone_nodes]
+        to_bone = np.sqrt(((centre[:, None, :] - bone[None, :, :]) ** 2).sum(-1)).min(axis=1)
+    else:
+        to_bone = np.full(len(centre), np.inf)
+    pick = np.isin(f.elem_layer, SOFT_TISSUE) & (to_bone >= min_bone_distance)
+    ev = st.J - 1.0
+    idx = np.flatnonzero(pick)[np.argmax(np.abs(ev[pick]))]
+    skin = float(np.max(f.elem_depth[np.isin(f.elem_layer, (OUTER_SKIN, INNER_SKIN))]))  # skin layers' depth
+    depth = float(f.elem_depth[idx])
+    rel = (depth - skin) / (depth - skin + to_bone[idx]) if depth > skin else 0.0
+    here = (f.node_X + st.u)[f.elem_nodes[idx]].mean(axis=0)
+    return {
+        "value": float(ev[idx]),
+        "abs": float(abs(ev[idx])),
+        "layer": LAYER_NAMES[f.elem_layer[idx]],
+        "depth_mm": depth * 1e3,
+        "distance_to_bone_mm": float(to_bone[idx]) * 1e3,
+        "position_skin0_bone1": float(rel),
+        "x_mm": float(here[0] * 1e3),
+        "y_mm": float(here[1] * 1e3),
+    }
+
+
+def displacement_maximum(st: ReferenceState) -> dict:
+    """Where the tissue moves most vertically relative to the bone (the displacement in
+    the bone's frame, as if the plate rose into a held finger), and the largest vertical
+    displacement from touch in the plate's frame."""
+    f = st.fields
+    nf = f.n_finger_nodes
+    uy = st.u[:nf, 1] - f.u_touch[:nf, 1]
+    rel = np.abs(uy - uy[f.bone_nodes].mean())
+    k = int(np.argmax(rel))
+    outer = set(np.unique(f.elem_nodes[f.elem_layer == OUTER_SKIN]).tolist())
+    return {
+        "relative_max_mm": float(rel[k] * 1e3),
+        "relative_max_on_skin_surface": k in outer,
+        "relative_max_x_mm": float((f.node_X[k, 0] + st.u[k, 0]) * 1e3),
+        "relative_max_y_mm": float((f.node_X[k, 1] + st.u[k, 1]) * 1e3),
+        "vertical_max_mm": float(np.max(np.abs(uy)) * 1e3),
+    }
+
+
+def skin_plate_clearance(fields: Fields, u: np.ndarray) -> float:
+    """m: lowest point of the skin above the plate (y = 0). Close to two wall thicknesses
+    means the bubble under the finger has collapsed onto its base film."""
+    outer = np.unique(fields.elem_nodes[fields.elem_layer == OUTER_SKIN])
+    return float(np.min(fields.node_X[outer, 1] + u[outer, 1]))
+
+
+# ----------------------------------------------------------------------------- collect + report
+
+
+def _collect(res, family, optimum, states, wall) -> dict:
+    data = {
+        "tisim_version": __version__,
+        "resolution": res.name,
+        "overrides": list(res.overrides),
+        "reference_force_N_per_m": REFERENCE_FORCE,
+        "setups": {},
+        "reference_states": [],
+    }
+    for s in SETUPS:
+        curves = []
+        for p, c in zip(s.pressures, family[s.name]):
+            f = load_fields(c.outdir)
+            curves.append(
+                {
+                    "initial_pressure_ratio": p,
+                    "converged": c.converged,
+                    "force_at_3mm_N_per_m": float(c.force[-1]),
+                    "secant_stiffness_N_per_m2": secant_stiffness(c.displacement, c.force),
+                    "displacement_at_reference_force_mm": displacement_at_force(
+                        c.displacement, c.force, REFERENCE_FORCE
+                    )
+                    * 1e3,
+                    "initial_area_m2": [x["initial_area_m2"] for x in c.summary["cells"]],
+                    "inflated_area_m2": [x["inflated_area_m2"] for x in c.summary["cells"]],
+                    "skin_plate_clearance_at_3mm_mm": skin_plate_clearance(f, f.frames_u[-1]) * 1e3,
+                    "max_penetration_over_element_size": c.summary["max_penetration_over_element_size"],
+                    "elements": c.summary["mesh"]["elements"],
+                    "total_steps": c.summary["total_steps"],
+                    "wall_time_s": c.summary["wall_time_s"],
+                    "case": c.case.name,
+                }
+            )
+        data["setups"][s.name] = {
+            "scene": s.scene_file,
+            "study_pressures": list(s.pressures),
+            "study_minimum": s.study_min,
+            "curves": curves,
+            "optimize": optimum[s.name].to_dict(),
+        }
+    for st in states:
+        data["reference_states"].append(
+            {
+                "setup": st.setup,
+                "initial_pressure_ratio": st.pressure,
+                "role": st.role,
+                "displacement_at_reference_force_mm": st.d_ref * 1e3,
+                "extended_run": st.extended,
+                "case_dir": str(st.case_dir),
+                "volumetric_strain_max": strain_maximum(st),
+                "volumetric_strain_interior_max": strain_maximum(st, BONE_ZONE),
+                "displacement": displacement_maximum(st),
+            }
+        )
+    data["claims"] = claims(data)
+    data["wall_time_s"] = wall
+    return data
+
+
+def _state(data, setup, p) -> dict:
+    for st in data["reference_states"]:
+        if st["setup"] == setup and abs(st["initial_pressure_ratio"] - p) < 1e-9:
+            return st
+    raise KeyError((setup, p))
+
+
+def _eps(data, setup, p) -> float:
+    return _state(data, setup, p)["volumetric_strain_max"]["abs"]
+
+
+def _ratio_verdict(ours: float, study: float) -> str:
+    """agree: within 25 % of the study's value; partly: on the same side of 1 (the
+    study's 'about 50 %' claims say 'smaller') or within 50 % for 'about equal'."""
+    if abs(ours / study - 1) <= 0.25:
+        return "agree"
+    if study < 1 and ours < 1:
+        return "partly"
+    if study == 1 and abs(ours - 1) <= 0.5:
+        return "partly"
+    return "disagree"
+
+
+def claims(data) -> list[dict]:
+    """One row per claim of the study (notes: 'Reported results to compare with')."""
+    rows = []
+    S, D = data["setups"]["single"], data["setups"]["double"]
+    for name, s in (("single", S), ("double", D)):
+        o = s["optimize"]
+        study = s["study_minimum"]
+        ps = s["study_pressures"]
+        i = ps.index(study)
+        grid_res = min(abs(ps[j] - study) for j in (i - 1, i + 1) if 0 <= j < len(ps)) / 2
+        a, c = o["bracket"]
+        k_study = next(e["stiffness_N_per_m2"] for e in o["evaluations"] if abs(e["value"] - study) < 1e-9)
+        excess = k_study / o["best_stiffness_N_per_m2"] - 1
+        if a - grid_res <= study <= c + grid_res:
+            verdict = "agree"
+        elif excess <= 0.02:
+            verdict = "partly"
+        else:
+            verdict = "disagree"
+        trend = "rises monotonically with dp0" if o["unimodal"] and o["best_value"] == 0.0 else "is not minimal there"
+        rows.append(
+            {
+                "id": f"min_pressure_{name}",
+                "claim": f"contact stiffness is lowest at dp0/p_at = {study:g} ({name})",
+                "study": f"{study:g}",
+                "ours": f"{o['best_value']:.3g} (bracket {a:.3g}-{c:.3g}); stiffness at {study:g} is {excess:+.1%} above it",
+                "verdict": verdict,
+                "explanation": ""
+                if verdict == "agree"
+                else (
+                    f"our secant stiffness {trend}: the dome keeps its shape at dp0 = 0 (wall bending) and does not "
+                    f"collapse onto its base within 3 mm (skin-plate clearance at 3 mm, dp0 = 0: "
+                    f"{s['curves'][0]['skin_plate_clearance_at_3mm_mm']:.2f} mm), so the gas stiffness gamma p / V, which "
+                    f"grows with p, governs; see the sensitivity study for the geometries that do give a minimum"
+                ),
+            }
+        )
+    f03 = next(c for c in S["curves"] if abs(c["initial_pressure_ratio"] - 0.3) < 1e-9)["force_at_3mm_N_per_m"]
+    rows.append(
+        {
+            "id": "force_single_0.3",
+            "claim": "single bubble, dp0 = 0.3 p_at: F = 104 N/m at d = 3 mm",
+            "study": "104 N/m",
+            "ours": f"{f03:.1f} N/m",
+            "verdict": "agree (calibrated)" if abs(f03 / 104 - 1) <= 0.03 else "disagree",
+            "explanation": "the subcutaneous constants were calibrated to this number; it is not a prediction",
+        }
+    )
+    ratio_study = _eps(data, "double", 0.05) / _eps(data, "single", 0.3)
+    ratio_own = _eps(data, "double", D["optimize"]["best_value"]) / _eps(data, "single", S["optimize"]["best_value"])
+    ratio_zero = _eps(data, "double", 0.0) / _eps(data, "single", 0.0)
+    v = _ratio_verdict(ratio_study, 0.5)
+    rows.append(
+        {
+            "id": "strain_double_over_single",
+            "claim": "at F = 104 N/m the max volumetric tissue strain of double contact is about 50 % of single",
+            "study": "0.5",
+            "ours": f"{ratio_study:.2f} at the study's pressures (0.05 / 0.3); {ratio_own:.2f} at our minimum-stiffness "
+            f"pressures; {ratio_zero:.2f} at dp0 = 0",
+            "verdict": v,
+            "explanation": "" if v == "agree" else _strain_explanation(ratio_study, "two bubbles spread the load"),
+        }
+    )
+    r_single = _eps(data, "single", 0.0) / _eps(data, "single", 0.3)
+    v = _ratio_verdict(r_single, 0.5)
+    rows.append(
+        {
+            "id": "strain_single_zero_over_0.3",
+            "claim": "single: max volumetric strain at dp0 = 0 is about 50 % of that at 0.3 p_at (same force)",
+            "study": "0.5",
+            "ours": f"{r_single:.2f}",
+            "verdict": v,
+            "explanation": "" if v == "agree" else _strain_explanation(r_single, "a softer bubble wraps the finger"),
+        }
+    )
+    r_double = _eps(data, "double", 0.0) / _eps(data, "double", 0.05)
+    v = _ratio_verdict(r_double, 1.0)
+    rows.append(
+        {
+            "id": "strain_double_zero_over_0.05",
+            "claim": "double: max volumetric strain about the same at dp0 = 0 and 0.05 p_at",
+            "study": "1.0",
+            "ours": f"{r_double:.2f}",
+            "verdict": v,
+            "explanation": ""
+            if v == "agree"
+            else _strain_explanation(r_double, "the pressure changes the contact width"),
+        }
+    )
+    near_bone = [
+        st["volumetric_strain_max"]["distance_to_bone_mm"] * 1e-3 < BONE_ZONE for st in data["reference_states"]
+    ]
+    v = "agree" if all(near_bone) else ("partly" if any(near_bone) else "disagree")
+    rows.append(
+        {
+            "id": "strain_peak_bone",
+            "claim": "one volumetric strain maximum lies close to the bone-tissue interface",
+            "study": "at the bone interface",
+            "ours": f"the global maximum lies within {BONE_ZONE * 1e3:g} mm of the bone in {sum(near_bone)} of "
+            f"{len(near_bone)} states",
+            "verdict": v,
+            "explanation": "" if v == "agree" else "the bone-interface peak is not the largest in every state",
+        }
+    )
+    for name, where, lo, hi in (
+        ("single", "centre of the subcutaneous tissue", 0.25, 0.75),
+        ("double", "skin / subcutaneous junction", -1.0, 0.25),
+    ):
+        locs = [
+            st["volumetric_strain_interior_max"] | {"p": st["initial_pressure_ratio"]}
+            for st in data["reference_states"]
+            if st["setup"] == name
+        ]
+        txt = "; ".join(
+            f"dp0 {e['p']:.3g}: {e['layer']}, depth {e['depth_mm']:.2f} mm, position {e['position_skin0_bone1']:.2f}"
+            for e in locs
+        )
+        inside = [e["layer"] in ("inner_skin", "subcutaneous") and lo <= e["position_skin0_bone1"] <= hi for e in locs]
+        v = "agree" if all(inside) else ("partly" if any(inside) else "disagree")
+        rows.append(
+            {
+                "id": f"strain_location_{name}",
+                "claim": f"{name}: the interior volumetric strain maximum lies near the {where}",
+                "study": where,
+                "ours": txt + f" (interior: > {BONE_ZONE * 1e3:g} mm from the bone; position 0 skin junction, 1 bone)",
+                "verdict": v,
+                "explanation": ""
+                if v == "agree"
+                else (
+                    "the interior peak sits under the centre of the contact, at a depth set by the contact width "
+                    "against the tissue thickness, which depend on the bubble and finger geometry the study does not give"
+                ),
+            }
+        )
+    on_skin = [st["displacement"]["relative_max_on_skin_surface"] for st in data["reference_states"]]
+    v = "agree" if all(on_skin) else ("partly" if any(on_skin) else "disagree")
+    rows.append(
+        {
+            "id": "displacement_location",
+            "claim": "maximal displacements at the bubble-skin contact interface",
+            "study": "contact interface",
+            "ours": f"the vertical displacement relative to the bone is largest on the skin surface in {sum(on_skin)} of "
+            f"{len(on_skin)} states",
+            "verdict": v,
+            "explanation": ""
+            if v == "agree"
+            else "the bone carries the prescribed displacement; relative to it the skin at the contact moves most",
+        }
+    )
+    growth = []
+    for name, s in (("single", S), ("double", D)):
+        a = [c["inflated_area_m2"][0] / c["initial_area_m2"][0] for c in s["curves"]]
+        growth.append((name, a))
+    mono = all(np.all(np.diff(a) > 0) for _, a in growth)
+    rows.append(
+        {
+            "id": "inflation_volume",
+            "claim": "inflation raises the bubble volume (Fig. 3)",
+            "study": "volume grows with dp0",
+            "ours": "; ".join(f"{n}: area x{a[-1]:.3f} at the highest dp0" for n, a in growth),
+            "verdict": "agree" if mono else "disagree",
+            "explanation": "" if mono else "area does not grow monotonically with dp0",
+        }
+    )
+    return rows
+
+
+def _strain_explanation(ratio: float, mechanism: str) -> str:
+    if ratio >= 1:
+        return f"in our model the strain is not reduced ({mechanism} less than in the study); the volumetric strain peak follows the contact pressure peak"
+    return f"same direction, different size: {mechanism}, but by an amount set by the bubble geometry the study does not give"
+
+
+def report_markdown(data) -> str:
+    S, D = data["setups"]["single"], data["setups"]["double"]
+    lines = [
+        "# Reproduction of the air-cushioned glove study",
+        "",
+        f"tisim {data['tisim_version']}, resolution `{data['resolution']}` (overrides: {', '.join(data['overrides'])}), "
+        f"wall time {data['wall_time_s']:.0f} s. Reference force {data['reference_force_N_per_m']:g} N/m. "
+        "Stiffness = secant F(3 mm) / 3 mm. Fields at the reference force are interpolated linearly in the load "
+        "between the two converged increments that bracket it.",
+        "",
+        "## Claims",
+        "",
+        "| claim | study | ours | verdict | why it differs |",
+        "|---|---|---|---|---|",
+    ]
+    for c in data["claims"]:
+        lines.append(f"| {c['claim']} | {c['study']} | {c['ours']} | **{c['verdict']}** | {c['explanation']} |")
+    lines += [
+        "",
+        "Verdict rules: a pressure agrees when the study's value lies in our bracket widened by half the study's own "
+        "pressure spacing there, and partly when our stiffness at the study's pressure is within 2 % of our minimum; "
+        "a ratio agrees within 25 % of the study's value, partly when it points the same way.",
+        "",
+        "## Stiffness against initial pressure",
+        "",
+        "| dp0 / p_at | single F(3 mm) [N/m] | single stiffness [N/m^2] | double F(3 mm) [N/m] | double stiffness [N/m^2] |",
+        "|---|---|---|---|---|",
+    ]
+    ps = sorted(set(S["study_pressures"]) | set(D["study_pressures"]))
+    for p in ps:
+        cells = []
+        for s in (S, D):
+            c = next((c for c in s["curves"] if abs(c["initial_pressure_ratio"] - p) < 1e-9), None)
+            cells += [f"{c['force_at_3mm_N_per_m']:.1f}", f"{c['secant_stiffness_N_per_m2']:.4g}"] if c else ["", ""]
+        lines.append(f"| {p:g} | " + " | ".join(cells) + " |")
+    lines += ["", "Minimum-stiffness pressure (`tisim optimize`, bracketing search over real runs):", ""]
+    for name, s in (("single", S), ("double", D)):
+        o = s["optimize"]
+        lines.append(
+            f"- {name}: dp0/p_at = {o['best_value']:.4g}, bracket [{o['bracket'][0]:.4g}, {o['bracket'][1]:.4g}], "
+            f"tolerance {o['tolerance']:g}, stiffness {o['best_stiffness_N_per_m2']:.5g} N/m^2, {o['runs']} runs"
+            + ("" if o["converged"] else " (NOT converged)")
+            + ("" if o["unimodal"] else " (sampled curve not unimodal)")
+        )
+    lines += [
+        "",
+        "## Maximum volumetric strain |J - 1| of the soft tissue at the reference force",
+        "",
+        f"`global`: over all soft tissue; `interior`: over elements more than {BONE_ZONE * 1e3:g} mm from the bone "
+        "(the study's second peak). Position: 0 at the skin / subcutaneous junction, 1 at the bone.",
+        "",
+        "| configuration | dp0 / p_at | role | d at 104 N/m [mm] | peak | J - 1 | layer | depth [mm] | position | to bone [mm] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for st in data["reference_states"]:
+        for peak, key in (("global", "volumetric_strain_max"), ("interior", "volumetric_strain_interior_max")):
+            e = st[key]
+            lines.append(
+                f"| {st['setup']} | {st['initial_pressure_ratio']:.3g} | {st['role']} | "
+                f"{st['displacement_at_reference_force_mm']:.3f}{' (extended run)' if st['extended_run'] else ''} | "
+                f"{peak} | {e['value']:+.4f} | {e['layer']} | {e['depth_mm']:.2f} | {e['position_skin0_bone1']:.2f} | "
+                f"{e['distance_to_bone_mm']:.2f} |"
+            )
+    lines += ["", "## Figures", ""] + [f"![{p}]({p})" for p in data.get("figures", [])] + [""]
+    return "\n".join(lines)
+
+
+def check_scenes(scene_dir=None) -> None:
+    """Validate the two scenes with every resolution's overrides (SceneError if bad)."""
+    sdir = find_scene_dir(scene_dir)
+    for s in SETUPS:
+        for res in RESOLUTIONS.values():
+            load_scene(sdir / s.scene_file, list(res.overrides))

@@ -1,0 +1,291 @@
+"""Parameter sweeps: a grid over scene keys, each case a full run in its own process.
+
+    tisim sweep SCENE.yaml --param gas.initial_pressure_ratio=0,0.3,0.7 --param bubbles.0.base=free,seams
+
+Every case writes its own folder (history.csv, fields.npz, summary.json, plot);
+the sweep adds `sweep.csv` (one row per case: its parameters and summary values)
+and overlay plots. Cases run in a pool of spawned worker processes; a worker
+initialises Taichi once and reuses its compiled kernels for the cases it gets.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import itertools
+import json
+import multiprocessing
+import os
+import re
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Optional, Union
+
+import numpy as np
+
+from .result import atomic_write_text, plot_force_displacement, save_figure
+from . import __version__
+from .scene import SceneError, load_scene, parse_yaml, scene_to_dict
+
+SceneSource = Union[str, Path, dict]
+
+# summary.json values copied into sweep.csv (per cell values follow, suffixed _<cell>)
+SUMMARY_COLUMNS = (
+    "converged",
+    "force_at_max_displacement_N_per_m",
+    "secant_stiffness_N_per_m2",
+    "tangent_stiffness_at_max_N_per_m2",
+    "max_volumetric_strain_soft_tissue",
+    "max_penetration_over_element_size",
+    "increments_converged",
+    "total_steps",
+    "wall_time_s",
+)
+CELL_COLUMNS = ("inflated_area_m2", "inflated_pressure_Pa", "final_pressure_Pa")
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run: a scene source plus `key=value` overrides; `params` are the swept ones."""
+
+    name: str  # folder name under the sweep's output folder
+    scene: SceneSource
+    params: tuple  # ((dotted key, value text), ...)
+    overrides: tuple = ()  # further `key=value` strings applied before the params
+
+    @property
+    def assignments(self) -> list[str]:
+        return list(self.overrides) + [f"{k}={v}" for k, v in self.params]
+
+
+@dataclass
+class CaseResult:
+    case: Case
+    outdir: Path
+    summary: dict
+    history: dict  # column -> (K,) array
+
+    @property
+    def converged(self) -> bool:
+        return bool(self.summary["converged"])
+
+    @property
+    def displacement(self) -> np.ndarray:
+        return self.history["displacement_m"]
+
+    @property
+    def force(self) -> np.ndarray:
+        return self.history["force_N_per_m"]
+
+
+@dataclass
+class SweepResult:
+    outdir: Path
+    params: list  # [(key, [value text, ...]), ...]
+    cases: list = field(default_factory=list)  # CaseResult, in case order
+
+    @property
+    def converged(self) -> bool:
+        return all(c.converged for c in self.cases)
+
+
+Progress = Optional[Callable[[int, int, CaseResult], None]]
+
+
+def parse_param(text: str, source: str = "--param") -> tuple[str, list[str]]:
+    """`dotted.key=v1,v2,...` -> (key, [value text, ...]); values are YAML scalars."""
+    if "=" not in text:
+        raise SceneError(f"{source}: {text}: expected dotted.key=v1,v2,...")
+    key, raw = text.split("=", 1)
+    key = key.strip()
+    values = [v.strip() for v in raw.split(",")]
+    if not key or not values or any(v == "" for v in values):
+        raise SceneError(f"{source}: {text}: expected dotted.key=v1,v2,... with non-empty values")
+    for v in values:
+        parse_yaml(v, source)
+    return key, values
+
+
+def case_name(index: int, params) -> str:
+    label = "_".join(f"{k.split('.')[-1]}={v}" for k, v in params)
+    return f"{index:03d}_" + re.sub(r"[^A-Za-z0-9_.=+-]", "-", label)
+
+
+def grid_cases(scene: SceneSource, params: list, overrides=()) -> list[Case]:
+    """The full grid (first parameter varies slowest)."""
+    keys = [k for k, _ in params]
+    combos = itertools.product(*[vals for _, vals in params])
+    cases = []
+    for i, values in enumerate(combos):
+        p = tuple(zip(keys, values))
+        cases.append(Case(case_name(i, p), scene, p, tuple(overrides)))
+    return cases
+
+
+def threads_per_case(jobs: int) -> int:
+    return max(1, (os.cpu_count() or 1) // jobs)
+
+
+def run_cases(
+    cases: list[Case], outdir, jobs: int | None = None, progress: Progress = None, resume: bool = True
+) -> list[CaseResult]:
+    """Validate every case (SceneError before anything runs), then run them in `jobs`
+    worker processes (default: the number of cores). Each case gets
+    solver.threads = cores // jobs unless it sets solver.threads itself. With `resume`,
+    a case whose folder already holds a complete run of the same scene is read back
+    instead of rerun (interrupted sweeps continue where they stopped)."""
+    outdir = Path(outdir)
+    jobs = max(1, min(jobs or os.cpu_count() or 1, len(cases))) if cases else 1
+    threads = threads_per_case(jobs)
+    plans = []
+    for case in cases:
+        assigns = case.assignments
+        if not any(a.split("=", 1)[0].strip() == "solver.threads" for a in assigns):
+            assigns = assigns + [f"solver.threads={threads}"]
+        plans.append((case, assigns, load_scene(case.scene, assigns)))  # SceneError names the case's key
+    outdir.mkdir(parents=True, exist_ok=True)
+    results: list[CaseResult | None] = [None] * len(cases)
+    todo = []
+    for i, (case, _, scene) in enumerate(plans):
+        prior = load_complete(outdir / case.name, scene) if resume else None
+        if prior is not None:
+            results[i] = CaseResult(case, outdir / case.name, *prior)
+            if progress:
+                progress(i + 1 - len(todo), len(cases), results[i])
+        else:
+            todo.append(i)
+    if not todo:
+        return results
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx) as pool:
+        futures = {
+            pool.submit(_run_case, _picklable(plans[i][0].scene), plans[i][1], str(outdir / plans[i][0].name)): i
+            for i in todo
+        }
+        for done, fut in enumerate(as_completed(futures), len(cases) - len(todo) + 1):
+            i = futures[fut]
+            summary, history = fut.result()
+            results[i] = CaseResult(cases[i], outdir / cases[i].name, summary, history)
+            if progress:
+                progress(done, len(cases), results[i])
+    return results
+
+
+def load_complete(case_dir: Path, scene) -> tuple[dict, dict] | None:
+    """(summary, history) of a finished run of exactly this scene by this tisim version in
+    `case_dir`, else None. summary.json is written last, so its presence marks a complete
+    folder; the scene parameters must match exactly."""
+    try:
+        summary = json.loads((case_dir / "summary.json").read_text())
+        if summary.get("tisim_version") != __version__ or not (case_dir / "fields.npz").is_file():
+            return None
+        if json.dumps(summary["scene_parameters"], sort_keys=True) != json.dumps(
+            json.loads(json.dumps(scene_to_dict(scene))), sort_keys=True
+        ):
+            return None
+        with open(case_dir / "history.csv", newline="") as fh:
+            rows = list(csv.reader(fh))
+        history = {c: np.array([float(r[j]) for r in rows[1:]]) for j, c in enumerate(rows[0])}
+        return summary, history
+    except (OSError, ValueError, KeyError, IndexError):
+        return None
+
+
+def _picklable(scene: SceneSource):
+    return str(scene) if isinstance(scene, Path) else scene
+
+
+def _run_case(scene: SceneSource, assignments: list[str], outdir: str):
+    """Worker: run one case, write its folder, return (summary, history)."""
+    from .quasistatic import simulate
+
+    result = simulate(load_scene(scene, assignments))
+    result.write(outdir)
+    return result.summary, result.history
+
+
+def sweep(scene: SceneSource, params: list, outdir, jobs: int | None = None, overrides=(), progress=None):
+    """Run the grid over `params` ([(key, [values])]) and write sweep.csv and overlay plots."""
+    cases = grid_cases(scene, params, overrides)
+    results = run_cases(cases, outdir, jobs, progress)
+    out = SweepResult(Path(outdir), params, results)
+    write_table(out.outdir / "sweep.csv", results)
+    plot_overlays(out)
+    return out
+
+
+def table_rows(results: list[CaseResult]) -> tuple[list[str], list[list]]:
+    keys = []
+    for r in results:
+        for k, _ in r.case.params:
+            if k not in keys:
+                keys.append(k)
+    n_cells = max((len(r.summary["cells"]) for r in results), default=0)
+    head = ["case"] + keys + list(SUMMARY_COLUMNS)
+    head += [f"{c}_{i}" for i in range(n_cells) for c in CELL_COLUMNS] + ["failure"]
+    rows = []
+    for r in results:
+        p = dict(r.case.params)
+        s = r.summary
+        row = [r.case.name] + [p.get(k, "") for k in keys] + [s[c] for c in SUMMARY_COLUMNS]
+        for i in range(n_cells):
+            cell = s["cells"][i] if i < len(s["cells"]) else {}
+            row += [cell.get(c, "") for c in CELL_COLUMNS]
+        row.append(s["failure"])
+        rows.append(row)
+    return head, rows
+
+
+def write_table(path: Path, results: list[CaseResult]) -> None:
+    head, rows = table_rows(results)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(head)
+    for row in rows:
+        w.writerow([_cell(v) for v in row])
+    atomic_write_text(Path(path), buf.getvalue())
+
+
+def _cell(v):
+    if isinstance(v, bool):
+        return str(v).lower()
+    if isinstance(v, float):
+        return f"{v:.10g}"
+    return v
+
+
+def plot_overlays(sweep_result: SweepResult) -> None:
+    """force_displacement.png (every case) and, when the first swept key is numeric,
+    stiffness.png: secant stiffness against it, one line per combination of the others."""
+    res = [r for r in sweep_result.cases if len(r.displacement)]
+    if not res:
+        return
+    labels = [", ".join(f"{k.split('.')[-1]} = {v}" for k, v in r.case.params) for r in res]
+    plot_force_displacement(res, sweep_result.outdir / "force_displacement.png", title="sweep", labels=labels)
+    key, values = sweep_result.params[0]
+    try:
+        xs = {v: float(parse_yaml(v)) for v in values}
+    except (TypeError, ValueError):
+        return
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lines: dict = {}
+    for r in res:
+        p = dict(r.case.params)
+        rest = ", ".join(f"{k.split('.')[-1]} = {v}" for k, v in r.case.params[1:])
+        lines.setdefault(rest, []).append((xs[p[key]], r.summary["secant_stiffness_N_per_m2"]))
+    fig, ax = plt.subplots(figsize=(5.5, 4.0), dpi=120)
+    for rest, pts in lines.items():
+        pts.sort()
+        ax.plot([x for x, _ in pts], [y for _, y in pts], "o-", label=rest or None)
+    ax.set_xlabel(key)
+    ax.set_ylabel("secant stiffness F(d_max)/d_max [N/m$^2$]")
+    ax.grid(alpha=0.3)
+    if any(lines.keys()):
+        ax.legend()
+    fig.tight_layout()
+    save_figure(fig, sweep_result.outdir / "stiffness.png")
