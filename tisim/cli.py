@@ -188,7 +188,8 @@ def _reproduce(args) -> int:
     for c in data["claims"]:
         print(f"  {c['verdict']:>18}: {c['claim']}  (study {c['study']}; ours {c['ours']})")
     print(
-        f"reproduce ({data['resolution']}): {Path(args.outdir) / 'report.md'}, {len(data['figures'])} figures, {data['wall_time_s']:.0f} s"
+        f"reproduce ({data['resolution']}): {Path(args.outdir) / 'report.md'}, "
+        f"{len(data['figures'])} figures, {data['wall_time_s']:.0f} s"
     )
     return EXIT_OK
 

@@ -30,14 +30,18 @@ def displacement_at_force(d: np.ndarray, F: np.ndarray, force: float) -> float:
 
 
 def tangent_stiffness_at_force(d: np.ndarray, F: np.ndarray, force: float) -> float:
-    """dF/dd at `force`: slope of the parabola through the three increments nearest
-    to where the curve reaches it (second order in the increment size); nan if the
-    curve never reaches `force`."""
+    """dF/dd at `force` on the parabola through the three increments around where the
+    curve reaches it, evaluated where that parabola equals `force` (exact for a
+    quadratic curve, second order in the increment size); nan if never reached."""
     x = displacement_at_force(d, F, force)
     if not np.isfinite(x) or len(d) < 3:
         return float("nan")
     k = int(np.clip(np.searchsorted(d, x), 1, len(d) - 2))
     c = np.polyfit(d[k - 1 : k + 2], F[k - 1 : k + 2], 2)
+    roots = np.roots([c[0], c[1], c[2] - force])
+    roots = roots[np.isreal(roots)].real
+    if len(roots):
+        x = float(roots[np.argmin(np.abs(roots - x))])
     return float(2.0 * c[0] * x + c[1])
 
 

@@ -377,19 +377,21 @@ def claims(data) -> list[dict]:
                 "id": f"min_pressure_{name}",
                 "claim": f"contact stiffness is lowest at dp0/p_at = {study:g} ({name})",
                 "study": f"{study:g}",
-                "ours": f"{o['best_value']:.3g} (bracket {a:.3g}-{c:.3g}); stiffness at {study:g} is {excess:+.1%} above it",
+                "ours": f"{o['best_value']:.3g} (bracket {a:.3g}-{c:.3g}); "
+                f"stiffness at {study:g} is {excess:+.1%} above it",
                 "verdict": verdict,
                 "explanation": ""
                 if verdict == "agree"
                 else (
                     f"our secant stiffness {trend}: the dome keeps its shape at dp0 = 0 (wall bending) and does not "
                     f"collapse onto its base within 3 mm (skin-plate clearance at 3 mm, dp0 = 0: "
-                    f"{s['curves'][0]['skin_plate_clearance_at_3mm_mm']:.2f} mm), so the gas stiffness gamma p / V, which "
+                    f"{s['curves'][0]['skin_plate_clearance_at_3mm_mm']:.2f} mm), so the gas stiffness "
+                    "gamma p / V, which "
                     f"grows with p, governs; see the sensitivity study for the geometries that do give a minimum"
                 ),
             }
         )
-    f03 = next(c for c in S["curves"] if abs(c["initial_pressure_ratio"] - 0.3) < 1e-9)["force_at_3mm_N_per_m"]
+    f03 = _curve(S, 0.3)["force_at_3mm_N_per_m"]
     rows.append(
         {
             "id": "force_single_0.3",
@@ -409,10 +411,18 @@ def claims(data) -> list[dict]:
             "id": "strain_double_over_single",
             "claim": "at F = 104 N/m the max volumetric tissue strain of double contact is about 50 % of single",
             "study": "0.5",
-            "ours": f"{ratio_study:.2f} at the study's pressures (0.05 / 0.3); {ratio_own:.2f} at our minimum-stiffness "
+            "ours": f"{ratio_study:.2f} at the study's pressures (0.05 / 0.3); "
+            f"{ratio_own:.2f} at our minimum-stiffness "
             f"pressures; {ratio_zero:.2f} at dp0 = 0",
             "verdict": v,
-            "explanation": "" if v == "agree" else _strain_explanation(ratio_study, "two bubbles spread the load"),
+            "explanation": ""
+            if v == "agree"
+            else (
+                "double contact lowers the strain in our model too, but less: the finger sinks between the two cells "
+                f"(skin {_clearance(D, 0.05):.2f} mm above the plate at 3 mm against {_clearance(S, 0.3):.2f} mm "
+                "for the single), so the tissue under the bone is still squeezed; the cell pitch the study does "
+                "not give sets how much"
+            ),
         }
     )
     r_single = _eps(data, "single", 0.0) / _eps(data, "single", 0.3)
@@ -424,7 +434,14 @@ def claims(data) -> list[dict]:
             "study": "0.5",
             "ours": f"{r_single:.2f}",
             "verdict": v,
-            "explanation": "" if v == "agree" else _strain_explanation(r_single, "a softer bubble wraps the finger"),
+            "explanation": ""
+            if v == "agree"
+            else (
+                "at equal force the strain follows the contact pressure; our 0.3 mm polyurethane wall "
+                f"(C01 = 3.8 MPa) grows only {_area_growth(S, 0.3):+.1%} in area when inflated to 0.3 p_at, so "
+                "the bubble's shape and the contact patch barely change with dp0; a halving needs the much larger "
+                "shape change of the study's Fig. 3"
+            ),
         }
     )
     r_double = _eps(data, "double", 0.0) / _eps(data, "double", 0.05)
@@ -438,7 +455,7 @@ def claims(data) -> list[dict]:
             "verdict": v,
             "explanation": ""
             if v == "agree"
-            else _strain_explanation(r_double, "the pressure changes the contact width"),
+            else "the two pressures change the bubble shape and hence the contact patch differently in our model",
         }
     )
     near_bone = [
@@ -482,7 +499,8 @@ def claims(data) -> list[dict]:
                 if v == "agree"
                 else (
                     "the interior peak sits under the centre of the contact, at a depth set by the contact width "
-                    "against the tissue thickness, which depend on the bubble and finger geometry the study does not give"
+                    "against the tissue thickness, which depend on the bubble and finger geometry "
+                    "the study does not give"
                 ),
             }
         )
@@ -493,7 +511,8 @@ def claims(data) -> list[dict]:
             "id": "displacement_location",
             "claim": "maximal displacements at the bubble-skin contact interface",
             "study": "contact interface",
-            "ours": f"the vertical displacement relative to the bone is largest on the skin surface in {sum(on_skin)} of "
+            "ours": "the vertical displacement relative to the bone is largest on the skin surface "
+            f"in {sum(on_skin)} of "
             f"{len(on_skin)} states",
             "verdict": v,
             "explanation": ""
@@ -519,10 +538,17 @@ def claims(data) -> list[dict]:
     return rows
 
 
-def _strain_explanation(ratio: float, mechanism: str) -> str:
-    if ratio >= 1:
-        return f"in our model the strain is not reduced ({mechanism} less than in the study); the volumetric strain peak follows the contact pressure peak"
-    return f"same direction, different size: {mechanism}, but by an amount set by the bubble geometry the study does not give"
+def _curve(setup: dict, p: float) -> dict:
+    return next(c for c in setup["curves"] if abs(c["initial_pressure_ratio"] - p) < 1e-9)
+
+
+def _clearance(setup: dict, p: float) -> float:
+    return _curve(setup, p)["skin_plate_clearance_at_3mm_mm"]
+
+
+def _area_growth(setup: dict, p: float) -> float:
+    c = _curve(setup, p)
+    return c["inflated_area_m2"][0] / c["initial_area_m2"][0] - 1.0
 
 
 def report_markdown(data) -> str:
@@ -530,7 +556,8 @@ def report_markdown(data) -> str:
     lines = [
         "# Reproduction of the air-cushioned glove study",
         "",
-        f"tisim {data['tisim_version']}, resolution `{data['resolution']}` (overrides: {', '.join(data['overrides'])}), "
+        f"tisim {data['tisim_version']}, resolution `{data['resolution']}` "
+        f"(overrides: {', '.join(data['overrides'])}), "
         f"wall time {data['wall_time_s']:.0f} s. Reference force {data['reference_force_N_per_m']:g} N/m. "
         "Stiffness = secant F(3 mm) / 3 mm. Fields at the reference force are interpolated linearly in the load "
         "between the two converged increments that bracket it.",
@@ -550,7 +577,8 @@ def report_markdown(data) -> str:
         "",
         "## Stiffness against initial pressure",
         "",
-        "| dp0 / p_at | single F(3 mm) [N/m] | single stiffness [N/m^2] | double F(3 mm) [N/m] | double stiffness [N/m^2] |",
+        "| dp0 / p_at | single F(3 mm) [N/m] | single stiffness [N/m^2] "
+        "| double F(3 mm) [N/m] | double stiffness [N/m^2] |",
         "|---|---|---|---|---|",
     ]
     ps = sorted(set(S["study_pressures"]) | set(D["study_pressures"]))
@@ -576,7 +604,8 @@ def report_markdown(data) -> str:
         f"`global`: over all soft tissue; `interior`: over elements more than {BONE_ZONE * 1e3:g} mm from the bone "
         "(the study's second peak). Position: 0 at the skin / subcutaneous junction, 1 at the bone.",
         "",
-        "| configuration | dp0 / p_at | role | d at 104 N/m [mm] | peak | J - 1 | layer | depth [mm] | position | to bone [mm] |",
+        "| configuration | dp0 / p_at | role | d at 104 N/m [mm] | peak | J - 1 | layer | depth [mm] "
+        "| position | to bone [mm] |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for st in data["reference_states"]:

@@ -1,0 +1,204 @@
+"""Quasi-static reproduction of the study at the `--quick` resolution (0.8 mm elements,
+0.5 mm increments, half models), through `tisim reproduce` itself.
+
+Each claim of the study gets one test. Where the model reproduces the claim the
+test asserts it; where it does not, the test records what the model does instead
+(with a comment saying so), so a change in behaviour is noticed either way.
+Tolerances: the quick mesh changes F(3 mm) by +0.9 % against the 0.4 mm mesh
+(measured: 105.1 against 104.2 N/m) and that mesh is within 0.3 % of its
+refinement, so bounds on forces are 3 %; bounds on strain ratios and positions
+are set around the measured quick-mesh values with a margin of about 0.1 for mesh
+dependence (the full-resolution values are in docs/reproduction.md).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from tisim.reproduce import SETUPS, reproduce
+from tisim.result import load_fields
+
+from conftest import ROOT
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce_quick")
+    data = reproduce(out, quick=True, jobs=2, scene_dir=ROOT / "scenes")
+    return out, data
+
+
+def claim(data, cid):
+    return next(c for c in data["claims"] if c["id"] == cid)
+
+
+def curve(data, setup, p):
+    return next(c for c in data["setups"][setup]["curves"] if abs(c["initial_pressure_ratio"] - p) < 1e-9)
+
+
+def state(data, setup, p):
+    return next(
+        s for s in data["reference_states"] if s["setup"] == setup and abs(s["initial_pressure_ratio"] - p) < 1e-9
+    )
+
+
+def test_reproduce_writes_every_figure_the_report_and_all_numbers(quick):
+    out, data = quick
+    for name in (
+        "fig3_shapes.png",
+        "fig4_force_displacement.png",
+        "stiffness_vs_pressure.png",
+        "fig5_single_maps.png",
+        "fig6_double_maps.png",
+    ):
+        assert (out / name).stat().st_size > 10_000, name
+    report = (out / "report.md").read_text()
+    for c in data["claims"]:
+        assert c["claim"] in report
+        assert c["verdict"] in {"agree", "agree (calibrated)", "partly", "disagree"}
+        assert c["verdict"].startswith("agree") or c["explanation"], f"{c['id']}: a disagreement needs a reason"
+    assert json.loads((out / "reproduction.json").read_text())["claims"] == data["claims"]
+    assert all(c["converged"] for s in data["setups"].values() for c in s["curves"])
+    assert [c["initial_pressure_ratio"] for c in data["setups"]["single"]["curves"]] == list(SETUPS[0].pressures)
+    assert [c["initial_pressure_ratio"] for c in data["setups"]["double"]["curves"]] == list(SETUPS[1].pressures)
+
+
+def test_fields_are_taken_at_exactly_the_reference_force(quick):
+    """Linear interpolation between the bracketing increments: the force interpolated
+    with the same weights is 104 N/m, and d lies strictly inside the bracket."""
+    _, data = quick
+    for st in data["reference_states"]:
+        f = load_fields(st["case_dir"])
+        d_ref = st["displacement_at_reference_force_mm"] * 1e-3
+        k = int(np.searchsorted(f.displacement, d_ref))
+        assert f.force[k - 1] < 104.0 <= f.force[k]
+        assert f.displacement[k - 1] < d_ref <= f.displacement[k]
+        assert np.interp(d_ref, f.displacement, f.force) == pytest.approx(104.0, rel=1e-9)
+
+
+def test_calibrated_force_single_bubble_at_0_3(quick):
+    # The one calibrated number (subcutaneous constants, tools/calibrate.py): not a prediction.
+    _, data = quick
+    assert curve(data, "single", 0.3)["force_at_3mm_N_per_m"] == pytest.approx(104.0, rel=0.03)
+    assert claim(data, "force_single_0.3")["verdict"] == "agree (calibrated)"
+
+
+def test_inflation_raises_the_bubble_volume(quick):
+    # Reproduced (study Fig. 3): the inflated area grows strictly with dp0.
+    _, data = quick
+    for name in ("single", "double"):
+        growth = [c["inflated_area_m2"][0] / c["initial_area_m2"][0] for c in data["setups"][name]["curves"]]
+        assert growth[0] == pytest.approx(1.0, abs=1e-9)
+        assert np.all(np.diff(growth) > 0), growth
+    assert claim(data, "inflation_volume")["verdict"] == "agree"
+
+
+@pytest.mark.parametrize("setup, study_min, excess", [("single", 0.3, 0.20), ("double", 0.05, 0.05)])
+def test_minimum_stiffness_pressure_is_not_reproduced(quick, setup, study_min, excess):
+    # NOT reproduced. The study finds the lowest stiffness at dp0/p_at = 0.3 (single) and
+    # 0.05 (double). Our stiffness rises monotonically with dp0 over the study's range, so the
+    # search ends at the lower bound; the bubble never collapses onto the plate within 3 mm,
+    # which is what a low-pressure stiffening branch would need (docs/reproduction.md).
+    _, data = quick
+    o = data["setups"][setup]["optimize"]
+    k = [c["secant_stiffness_N_per_m2"] for c in data["setups"][setup]["curves"]]
+    assert np.all(np.diff(k) > 0), k
+    assert o["best_value"] == 0.0 and o["at_bound"] and o["converged"] and o["unimodal"]
+    k_study = next(e["stiffness_N_per_m2"] for e in o["evaluations"] if abs(e["value"] - study_min) < 1e-9)
+    assert k_study / o["best_stiffness_N_per_m2"] - 1 > excess  # measured: +25 % (single), +9 % (double)
+    assert claim(data, f"min_pressure_{setup}")["verdict"] == "disagree"
+
+
+def test_double_contact_strains_the_tissue_less_than_single(quick):
+    # Partly reproduced: the study reports about 0.5 at 104 N/m; ours points the same way but
+    # is weaker (measured 0.76 at the study's pressures). Bounds: 0.6-0.9.
+    _, data = quick
+    ratio = (
+        state(data, "double", 0.05)["volumetric_strain_max"]["abs"]
+        / state(data, "single", 0.3)["volumetric_strain_max"]["abs"]
+    )
+    assert 0.6 < ratio < 0.9
+    assert claim(data, "strain_double_over_single")["verdict"] == "partly"
+
+
+def test_single_strain_at_zero_pressure_is_not_halved(quick):
+    # NOT reproduced: the study reports that dp0 = 0 gives about 50 % of the strain at 0.3 p_at.
+    # Ours is nearly the same (measured 0.96): the stiff wall changes the bubble shape little.
+    _, data = quick
+    r = (
+        state(data, "single", 0.0)["volumetric_strain_max"]["abs"]
+        / state(data, "single", 0.3)["volumetric_strain_max"]["abs"]
+    )
+    assert 0.85 < r < 1.05
+
+
+def test_double_strain_is_the_same_at_zero_and_0_05(quick):
+    # Reproduced: about identical (measured 0.99); agreement band 0.75-1.25.
+    _, data = quick
+    r = (
+        state(data, "double", 0.0)["volumetric_strain_max"]["abs"]
+        / state(data, "double", 0.05)["volumetric_strain_max"]["abs"]
+    )
+    assert 0.75 < r < 1.25
+    assert claim(data, "strain_double_zero_over_0.05")["verdict"] == "agree"
+
+
+def test_strain_maxima_locations(quick):
+    # Reproduced: one peak at the bone-tissue interface (the global maximum, within 1 mm of
+    # the bone in every state). NOT reproduced: the study puts the interior peak at the centre
+    # of the subcutaneous tissue for the single bubble and near the skin junction for the
+    # double; ours is the other way round (measured positions 0.13 single, 0.80 double, where
+    # 0 is the skin / subcutaneous junction and 1 the bone).
+    _, data = quick
+    for st in data["reference_states"]:
+        assert st["volumetric_strain_max"]["distance_to_bone_mm"] < 1.0
+        assert st["volumetric_strain_max"]["layer"] == "subcutaneous"
+        pos = st["volumetric_strain_interior_max"]["position_skin0_bone1"]
+        if st["setup"] == "single":
+            assert pos < 0.3
+        else:
+            assert pos > 0.6
+    assert claim(data, "strain_peak_bone")["verdict"] == "agree"
+
+
+def test_maximal_displacement_at_the_contact_interface(quick):
+    # Reproduced in the bone's frame (the plate rising into a held finger): the largest vertical
+    # displacement relative to the bone is on the skin surface.
+    _, data = quick
+    assert all(st["displacement"]["relative_max_on_skin_surface"] for st in data["reference_states"])
+
+
+def test_rerun_reuses_complete_cases_and_gives_the_same_report(quick):
+    out, data = quick
+    summary = out / "curves" / "single_dp0=0.3" / "summary.json"
+    before = os.stat(summary).st_mtime_ns
+    again = reproduce(out, quick=True, jobs=2, scene_dir=ROOT / "scenes")
+    assert os.stat(summary).st_mtime_ns == before
+    assert again["claims"] == data["claims"]
+
+
+def test_cli_sweep_matches_the_reproduction_curves_exactly(quick, tmp_path):
+    """`tisim sweep` with the quick overrides reruns two of the study's cases; serial-mode
+    runs are deterministic, so the forces must agree to every printed digit."""
+    import csv
+    import subprocess
+    import sys
+
+    _, data = quick
+    from tisim.reproduce import RESOLUTIONS
+
+    sets = [a for o in RESOLUTIONS["quick"].overrides for a in ("--set", o)]
+    cmd = [sys.executable, "-m", "tisim", "sweep", str(ROOT / "scenes" / "single_bubble.yaml"), "-q"]
+    cmd += ["--param", "gas.initial_pressure_ratio=0.0,0.3", "-j", "2", "-o", str(tmp_path / "sw"), *sets]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    rows = list(csv.DictReader(open(tmp_path / "sw" / "sweep.csv")))
+    assert [r["gas.initial_pressure_ratio"] for r in rows] == ["0.0", "0.3"]
+    for r in rows:
+        ours = curve(data, "single", float(r["gas.initial_pressure_ratio"]))["force_at_3mm_N_per_m"]
+        assert float(r["force_at_max_displacement_N_per_m"]) == pytest.approx(ours, rel=1e-9)
+    assert (tmp_path / "sw" / "force_displacement.png").is_file() and (tmp_path / "sw" / "stiffness.png").is_file()

@@ -1,0 +1,94 @@
+"""Sweep, optimisation and curve measures without simulations: the grid, the bracketing
+search on stiffness functions with known minima, and the curve interpolants."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tisim import optimize as opt
+from tisim.curves import displacement_at_force, secant_stiffness, tangent_stiffness_at_force
+from tisim.scene import SceneError
+from tisim.sweep import CaseResult, grid_cases, parse_param
+
+from conftest import SCENES
+
+
+def test_parse_param_and_grid_order():
+    assert parse_param("gas.initial_pressure_ratio=0, 0.3,0.7") == ("gas.initial_pressure_ratio", ["0", "0.3", "0.7"])
+    with pytest.raises(SceneError, match="expected dotted.key=v1,v2"):
+        parse_param("gas.initial_pressure_ratio")
+    with pytest.raises(SceneError, match="non-empty"):
+        parse_param("a=1,,2")
+    cases = grid_cases("s.yaml", [("a", ["1", "2"]), ("b", ["x", "y", "z"])])
+    assert [c.params for c in cases][:4] == [
+        (("a", "1"), ("b", "x")),
+        (("a", "1"), ("b", "y")),
+        (("a", "1"), ("b", "z")),
+        (("a", "2"), ("b", "x")),
+    ]
+    assert len({c.name for c in cases}) == 6 and cases[0].name == "000_a=1_b=x"
+
+
+def test_curve_measures_are_exact_on_a_quadratic_curve():
+    d = np.linspace(0.0, 3e-3, 16)
+    F = 2e4 * d + 5e6 * d**2  # N/m
+    assert secant_stiffness(d, F) == pytest.approx(2e4 + 5e6 * 3e-3)
+    x = (-2e4 + np.sqrt(4e8 + 4 * 5e6 * 50.0)) / (2 * 5e6)  # F(x) = 50 N/m
+    assert tangent_stiffness_at_force(d, F, 50.0) == pytest.approx(2e4 + 1e7 * x, rel=1e-9)
+    assert displacement_at_force(d, F, 50.0) == pytest.approx(x, rel=2e-3)  # chord error of the linear interpolant
+    assert np.isnan(displacement_at_force(d, F, 1e3))
+
+
+class FakeRuns:
+    """Stands in for run_cases: each 'run' has the secant stiffness k(x) (F = k d)."""
+
+    def __init__(self, k):
+        self.k, self.calls = k, []
+
+    def __call__(self, cases, outdir, jobs=None, progress=None):
+        self.calls.append([float(c.params[0][1]) for c in cases])
+        out = []
+        for c in cases:
+            x = float(c.params[0][1])
+            d = np.linspace(0.0, 3e-3, 4)
+            out.append(
+                CaseResult(
+                    c, Path(outdir) / c.name, {"converged": True}, {"displacement_m": d, "force_N_per_m": self.k(x) * d}
+                )
+            )
+        return out
+
+
+@pytest.mark.parametrize("x_min", [0.237, 0.0, 0.8, 0.05])
+def test_bracketing_search_finds_a_known_minimum_within_its_tolerance(monkeypatch, tmp_path, x_min):
+    runs = FakeRuns(lambda x: 3e4 * (1.0 + (x - x_min) ** 2))
+    monkeypatch.setattr(opt, "run_cases", runs)
+    r = opt.minimize_stiffness(
+        str(SCENES / "single_bubble.yaml"), "gas.initial_pressure_ratio", 0.0, 0.8, tmp_path, tol=0.01
+    )
+    assert r.converged and r.unimodal
+    assert abs(r.best.x - x_min) <= 0.01
+    a, c = r.bracket
+    assert a <= x_min <= c
+    assert r.at_bound == (x_min in (0.0, 0.8))
+    assert all(len(call) <= 5 for call in runs.calls) and len(runs.calls) <= 1 + opt.MAX_ROUNDS
+    assert (tmp_path / "optimize.json").is_file() and (tmp_path / "optimize.png").is_file()
+
+
+def test_search_reports_a_curve_with_two_minima(monkeypatch, tmp_path):
+    monkeypatch.setattr(opt, "run_cases", FakeRuns(lambda x: 3e4 * (1.0 + np.cos(12 * x) * 0.1 + x)))
+    r = opt.minimize_stiffness(
+        str(SCENES / "single_bubble.yaml"), "gas.initial_pressure_ratio", 0.0, 0.8, tmp_path, tol=0.01, points=9
+    )
+    assert not r.unimodal
+    assert "not unimodal" in r.describe()
+
+
+def test_search_rejects_a_bad_range_and_a_tangent_without_force(tmp_path):
+    with pytest.raises(SceneError, match="lo < hi"):
+        opt.minimize_stiffness("s.yaml", "k", 0.8, 0.0, tmp_path)
+    with pytest.raises(SceneError, match="at-force"):
+        opt.minimize_stiffness("s.yaml", "k", 0.0, 0.8, tmp_path, kind="tangent")
