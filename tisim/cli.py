@@ -119,28 +119,16 @@ def _say(args):
     return (lambda msg: None) if args.quiet else (lambda msg: print(msg, flush=True))
 
 
-def _case_line(say):
-    def cb(k, n, r):
-        s = r.summary
-        say(
-            f"  [{k}/{n}] {r.case.name}: F = {s['force_at_max_displacement_N_per_m']:.4g} N/m, "
-            f"stiffness {s['secant_stiffness_N_per_m2']:.4g} N/m^2, {s['wall_time_s']:.0f} s"
-            + ("" if r.converged else f", NOT CONVERGED: {s['failure']}")
-        )
-
-    return cb
-
-
 def _default_out(args, scene_path: str, command: str) -> Path:
     return Path(args.outdir) if args.outdir else Path("out") / f"{Path(scene_path).stem}_{command}"
 
 
 def _sweep(args) -> int:
-    from .sweep import parse_param, sweep
+    from .sweep import case_reporter, parse_param, sweep
 
     params = [parse_param(t) for t in args.param]
     out = _default_out(args, args.scene, "sweep")
-    res = sweep(args.scene, params, out, args.jobs, args.overrides, _case_line(_say(args)))
+    res = sweep(args.scene, params, out, args.jobs, args.overrides, case_reporter(_say(args)))
     failed = [c.case.name for c in res.cases if not c.converged]
     print(
         f"sweep: {len(res.cases)} cases -> {out / 'sweep.csv'}"
@@ -152,6 +140,7 @@ def _sweep(args) -> int:
 def _optimize(args) -> int:
     from .optimize import minimize_stiffness
     from .scene import SceneError
+    from .sweep import case_reporter
 
     try:
         lo, hi = (float(v) for v in args.range.split(","))
@@ -170,7 +159,7 @@ def _optimize(args) -> int:
         points=args.points,
         jobs=args.jobs,
         overrides=args.overrides,
-        progress=_case_line(_say(args)),
+        progress=case_reporter(_say(args)),
     )
     print(f"optimize: {res.describe()} -> {out / 'optimize.json'}")
     if res.failed:

@@ -137,14 +137,16 @@ def minimize_stiffness(
     kind: str = "secant",
     at_force: float | None = None,
     points: int = 5,
+    initial: list[float] | None = None,
     jobs: int | None = None,
     overrides=(),
     known: list[tuple[float, CaseResult]] = (),
     progress=None,
 ) -> OptimizeResult:
-    """Bracketing search (module docstring). `known` are (value, CaseResult) pairs
-    already run with the same scene and overrides; they seed the search instead of
-    the initial grid. Each run's folder is written under `outdir/cases`."""
+    """Bracketing search (module docstring). The first round runs `initial` (default:
+    `points` equally spaced values over [lo, hi]); `known` are (value, CaseResult) pairs
+    already run with the same scene and overrides, which replace that round. Each
+    run's folder is written under `outdir/cases`."""
     if not hi > lo:
         raise SceneError(f"--range: {lo:g},{hi:g}: expected lo < hi")
     if not tol > 0:
@@ -156,7 +158,8 @@ def minimize_stiffness(
     for x, c in known:
         res.evaluations.append(Evaluation(float(x), case_stiffness(c, kind, at_force), c, 0))
     if not res.evaluations:
-        _evaluate(res, list(np.linspace(lo, hi, max(points, 3))), scene, overrides, outdir, jobs, 0, progress)
+        first = list(np.linspace(lo, hi, max(points, 3))) if initial is None else list(initial)
+        _evaluate(res, first, scene, overrides, outdir, jobs, 0, progress)
     while not _settled(res) and res.rounds < MAX_ROUNDS:
         res.rounds += 1
         _evaluate(res, _next_points(res), scene, overrides, outdir, jobs, res.rounds, progress)

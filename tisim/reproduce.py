@@ -34,7 +34,7 @@ from .mesh.fingertip import INNER_SKIN, LAYER_NAMES, OUTER_SKIN, SOFT_TISSUE
 from .optimize import minimize_stiffness
 from .result import Fields, atomic_write_text, load_fields
 from .scene import SceneError, load_scene
-from .sweep import Case, CaseResult, run_cases
+from .sweep import Case, case_reporter, run_cases
 
 REFERENCE_FORCE = 104.0  # N/m: the study's reference load (its Figs. 5, 6)
 PRESSURE_KEY = "gas.initial_pressure_ratio"
@@ -94,7 +94,7 @@ def reproduce(outdir, quick: bool = False, jobs: int | None = None, scene_dir=No
         for p in s.pressures
     ]
     say(f"curves: {len(cases)} runs")
-    curves = run_cases(cases, out / "curves", jobs, _case_progress(say))
+    curves = run_cases(cases, out / "curves", jobs, case_reporter(say))
     family = {s.name: [c for c in curves if c.case.name.startswith(s.name + "_")] for s in SETUPS}
 
     # 2. minimum-stiffness pressure of each configuration
@@ -111,7 +111,7 @@ def reproduce(outdir, quick: bool = False, jobs: int | None = None, scene_dir=No
             jobs=jobs,
             overrides=res.overrides,
             known=list(zip(s.pressures, family[s.name])),
-            progress=_case_progress(say),
+            progress=case_reporter(say),
         )
         say("  " + optimum[s.name].describe())
 
@@ -128,18 +128,6 @@ def reproduce(outdir, quick: bool = False, jobs: int | None = None, scene_dir=No
     atomic_write_text(out / "reproduction.json", json.dumps(data, indent=2) + "\n")
     atomic_write_text(out / "report.md", report_markdown(data))
     return data
-
-
-def _case_progress(say):
-    def cb(k, n, r: CaseResult):
-        s = r.summary
-        say(
-            f"  [{k}/{n}] {r.case.name}: F = {s['force_at_max_displacement_N_per_m']:.4g} N/m at "
-            f"{s['max_displacement_m'] * 1e3:.3g} mm, {s['total_steps']} steps, {s['wall_time_s']:.0f} s"
-            + ("" if r.converged else f"  NOT CONVERGED: {s['failure']}")
-        )
-
-    return cb
 
 
 @dataclass
@@ -187,7 +175,7 @@ def _reference_states(out, sdir, res, optimum, jobs, say) -> list[ReferenceState
     if reruns:
         say(f"reference force: {len(reruns)} curves rerun beyond 3 mm to reach {REFERENCE_FORCE:g} N/m")
     extended = (
-        {r.case.name.split("_to_")[0]: r for r in run_cases(reruns, out / "reference", jobs, _case_progress(say))}
+        {r.case.name.split("_to_")[0]: r for r in run_cases(reruns, out / "reference", jobs, case_reporter(say))}
         if reruns
         else {}
     )
@@ -352,6 +340,18 @@ def _ratio_verdict(ours: float, study: float) -> str:
     return "disagree"
 
 
+def _ratio_claim(cid: str, text: str, study: float, ours: float, ours_text: str, why: str) -> dict:
+    v = _ratio_verdict(ours, study)
+    return {
+        "id": cid,
+        "claim": text,
+        "study": f"{study:g}",
+        "ours": ours_text,
+        "verdict": v,
+        "explanation": "" if v == "agree" else why,
+    }
+
+
 def claims(data) -> list[dict]:
     """One row per claim of the study (notes: 'Reported results to compare with')."""
     rows = []
@@ -405,58 +405,44 @@ def claims(data) -> list[dict]:
     ratio_study = _eps(data, "double", 0.05) / _eps(data, "single", 0.3)
     ratio_own = _eps(data, "double", D["optimize"]["best_value"]) / _eps(data, "single", S["optimize"]["best_value"])
     ratio_zero = _eps(data, "double", 0.0) / _eps(data, "single", 0.0)
-    v = _ratio_verdict(ratio_study, 0.5)
     rows.append(
-        {
-            "id": "strain_double_over_single",
-            "claim": "at F = 104 N/m the max volumetric tissue strain of double contact is about 50 % of single",
-            "study": "0.5",
-            "ours": f"{ratio_study:.2f} at the study's pressures (0.05 / 0.3); "
-            f"{ratio_own:.2f} at our minimum-stiffness "
+        _ratio_claim(
+            "strain_double_over_single",
+            "at F = 104 N/m the max volumetric tissue strain of double contact is about 50 % of single",
+            0.5,
+            ratio_study,
+            f"{ratio_study:.2f} at the study's pressures (0.05 / 0.3); {ratio_own:.2f} at our minimum-stiffness "
             f"pressures; {ratio_zero:.2f} at dp0 = 0",
-            "verdict": v,
-            "explanation": ""
-            if v == "agree"
-            else (
-                "double contact lowers the strain in our model too, but less: the finger sinks between the two cells "
-                f"(skin {_clearance(D, 0.05):.2f} mm above the plate at 3 mm against {_clearance(S, 0.3):.2f} mm "
-                "for the single), so the tissue under the bone is still squeezed; the cell pitch the study does "
-                "not give sets how much"
-            ),
-        }
+            "double contact lowers the strain in our model too, but less: the finger sinks between the two cells "
+            f"(skin {_clearance(D, 0.05):.2f} mm above the plate at 3 mm against {_clearance(S, 0.3):.2f} mm "
+            "for the single), so the tissue under the bone is still squeezed; the cell pitch the study does "
+            "not give sets how much",
+        )
     )
     r_single = _eps(data, "single", 0.0) / _eps(data, "single", 0.3)
-    v = _ratio_verdict(r_single, 0.5)
     rows.append(
-        {
-            "id": "strain_single_zero_over_0.3",
-            "claim": "single: max volumetric strain at dp0 = 0 is about 50 % of that at 0.3 p_at (same force)",
-            "study": "0.5",
-            "ours": f"{r_single:.2f}",
-            "verdict": v,
-            "explanation": ""
-            if v == "agree"
-            else (
-                "at equal force the strain follows the contact pressure; our 0.3 mm polyurethane wall "
-                f"(C01 = 3.8 MPa) grows only {_area_growth(S, 0.3):+.1%} in area when inflated to 0.3 p_at, so "
-                "the bubble's shape and the contact patch barely change with dp0; a halving needs the much larger "
-                "shape change of the study's Fig. 3"
-            ),
-        }
+        _ratio_claim(
+            "strain_single_zero_over_0.3",
+            "single: max volumetric strain at dp0 = 0 is about 50 % of that at 0.3 p_at (same force)",
+            0.5,
+            r_single,
+            f"{r_single:.2f}",
+            "at equal force the strain follows the contact pressure; our 0.3 mm polyurethane wall "
+            f"(C01 = 3.8 MPa) grows only {_area_growth(S, 0.3):+.1%} in area when inflated to 0.3 p_at, so "
+            "the bubble's shape and the contact patch barely change with dp0; a halving needs the much larger "
+            "shape change of the study's Fig. 3",
+        )
     )
     r_double = _eps(data, "double", 0.0) / _eps(data, "double", 0.05)
-    v = _ratio_verdict(r_double, 1.0)
     rows.append(
-        {
-            "id": "strain_double_zero_over_0.05",
-            "claim": "double: max volumetric strain about the same at dp0 = 0 and 0.05 p_at",
-            "study": "1.0",
-            "ours": f"{r_double:.2f}",
-            "verdict": v,
-            "explanation": ""
-            if v == "agree"
-            else "the two pressures change the bubble shape and hence the contact patch differently in our model",
-        }
+        _ratio_claim(
+            "strain_double_zero_over_0.05",
+            "double: max volumetric strain about the same at dp0 = 0 and 0.05 p_at",
+            1.0,
+            r_double,
+            f"{r_double:.2f}",
+            "the two pressures change the bubble shape and hence the contact patch differently in our model",
+        )
     )
     near_bone = [
         st["volumetric_strain_max"]["distance_to_bone_mm"] * 1e-3 < BONE_ZONE for st in data["reference_states"]

@@ -22,8 +22,22 @@ from .model import Model
 from .scene import Scene, scene_to_dict
 
 
+class CurveAccess:
+    """The force-displacement curve of anything with a `history` of columns."""
+
+    history: dict
+
+    @property
+    def displacement(self) -> np.ndarray:
+        return self.history["displacement_m"]
+
+    @property
+    def force(self) -> np.ndarray:
+        return self.history["force_N_per_m"]
+
+
 @dataclass
-class Result:
+class Result(CurveAccess):
     scene: Scene
     model: Model
     history: dict  # column name -> (K,) array, one entry per converged increment
@@ -57,14 +71,6 @@ class Result:
             failure=run.failure,
             columns=columns,
         )
-
-    @property
-    def displacement(self) -> np.ndarray:
-        return self.history["displacement_m"]
-
-    @property
-    def force(self) -> np.ndarray:
-        return self.history["force_N_per_m"]
 
     def node_positions(self, frame: int = -1) -> np.ndarray:
         return self.model.node_X + self.frames_u[frame]

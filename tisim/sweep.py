@@ -24,7 +24,7 @@ from typing import Callable, Optional, Union
 
 import numpy as np
 
-from .result import atomic_write_text, plot_force_displacement, save_figure
+from .result import CurveAccess, atomic_write_text, plot_force_displacement, save_figure
 from . import __version__
 from .scene import SceneError, load_scene, parse_yaml, scene_to_dict
 
@@ -60,7 +60,7 @@ class Case:
 
 
 @dataclass
-class CaseResult:
+class CaseResult(CurveAccess):
     case: Case
     outdir: Path
     summary: dict
@@ -69,14 +69,6 @@ class CaseResult:
     @property
     def converged(self) -> bool:
         return bool(self.summary["converged"])
-
-    @property
-    def displacement(self) -> np.ndarray:
-        return self.history["displacement_m"]
-
-    @property
-    def force(self) -> np.ndarray:
-        return self.history["force_N_per_m"]
 
 
 @dataclass
@@ -91,6 +83,21 @@ class SweepResult:
 
 
 Progress = Optional[Callable[[int, int, CaseResult], None]]
+
+
+def case_reporter(say: Callable[[str], None]) -> Callable[[int, int, CaseResult], None]:
+    """A `progress` callback printing one line per finished case through `say`."""
+
+    def report(k: int, n: int, r: CaseResult) -> None:
+        s = r.summary
+        say(
+            f"  [{k}/{n}] {r.case.name}: F = {s['force_at_max_displacement_N_per_m']:.4g} N/m at "
+            f"{s['max_displacement_m'] * 1e3:.3g} mm, stiffness {s['secant_stiffness_N_per_m2']:.4g} N/m^2, "
+            f"{s['total_steps']} steps, {s['wall_time_s']:.0f} s"
+            + ("" if r.converged else f", NOT CONVERGED: {s['failure']}")
+        )
+
+    return report
 
 
 def parse_param(text: str, source: str = "--param") -> tuple[str, list[str]]:

@@ -90,6 +90,7 @@ def main() -> int:
                 max(s.pressures),
                 out / s.name / f"{k:02d}",
                 tol=res.tol,
+                initial=list(s.pressures),
                 jobs=args.jobs,
                 overrides=list(res.overrides) + ov,
             )
@@ -118,10 +119,11 @@ def main() -> int:
     for r in rows:
         note = "" if r["converged"] else " (not converged)"
         note += "" if r["unimodal"] else " (not unimodal)"
-        print(
-            f"| {r['setup']} | {r['variant']} | {r['min_pressure']:.3g}{note} | {r['bracket'][0]:.3g}-{r['bracket'][1]:.3g} "
-            f"| {r['min_stiffness_N_per_m2']:.4g} | {r['stiffness_at_0_N_per_m2']:.4g} | {r['stiffness_at_study_min_N_per_m2']:.4g} |"
-        )
+        lo, hi = r["bracket"]
+        cells = [r["setup"], r["variant"], f"{r['min_pressure']:.3g}{note}", f"{lo:.3g}-{hi:.3g}"]
+        cells += [f"{r[k]:.4g}" for k in ("min_stiffness_N_per_m2", "stiffness_at_0_N_per_m2")]
+        cells.append(f"{r['stiffness_at_study_min_N_per_m2']:.4g}")
+        print("| " + " | ".join(cells) + " |")
     return 0
 
 
