@@ -92,3 +92,20 @@ def test_version_and_help():
     assert tisim("--version").stdout.startswith("tisim ")
     h = tisim("run", "--help").stdout
     assert "--set" in h and "exit codes" in h
+
+
+def test_study_commands_reject_bad_arguments_with_one_line_and_exit_2(tmp_path):
+    scene = str(SCENES / "single_bubble.yaml")
+    for args, expect in (
+        (("sweep", scene, "--param", "gas.initial_pressure_ratio"), "expected dotted.key=v1,v2"),
+        (("sweep", scene, "--param", "gas.initial_pressure_ratio=0,-1"), "gas.initial_pressure_ratio"),
+        (("optimize", scene, "--range", "0.8"), "expected LO,HI"),
+        (("optimize", scene, "--range", "0.8,0"), "expected lo < hi"),
+        (("optimize", scene, "--stiffness", "tangent"), "needs --at-force"),
+        (("reproduce", "--scenes", str(tmp_path)), "expected a folder with single_bubble.yaml"),
+    ):
+        p = tisim(*args, "-o", str(tmp_path / "out"), cwd=tmp_path)
+        assert p.returncode == 2, (args, p.stderr)
+        lines = p.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: ") and expect in lines[0], (args, p.stderr)
+    assert not (tmp_path / "out").exists()

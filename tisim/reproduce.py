@@ -68,10 +68,15 @@ RESOLUTIONS = {
 
 
 def find_scene_dir(scene_dir=None) -> Path:
-    """The folder with the shipped scenes: the argument, else ./scenes, else the checkout's."""
-    for cand in [scene_dir, Path.cwd() / "scenes", Path(__file__).resolve().parents[1] / "scenes"]:
-        if cand is not None and all((Path(cand) / s.scene_file).is_file() for s in SETUPS):
-            return Path(cand)
+    """The folder with the shipped scenes: the one given, else ./scenes, else the checkout's."""
+    cands = (
+        [Path(scene_dir)]
+        if scene_dir is not None
+        else [Path.cwd() / "scenes", Path(__file__).resolve().parents[1] / "scenes"]
+    )
+    for cand in cands:
+        if all((cand / s.scene_file).is_file() for s in SETUPS):
+            return cand
     raise SceneError(
         f"--scenes: {scene_dir or './scenes'}: expected a folder with "
         + " and ".join(s.scene_file for s in SETUPS)
@@ -383,11 +388,12 @@ def claims(data) -> list[dict]:
                 "explanation": ""
                 if verdict == "agree"
                 else (
-                    f"our secant stiffness {trend}: the dome keeps its shape at dp0 = 0 (wall bending) and does not "
-                    f"collapse onto its base within 3 mm (skin-plate clearance at 3 mm, dp0 = 0: "
-                    f"{s['curves'][0]['skin_plate_clearance_at_3mm_mm']:.2f} mm), so the gas stiffness "
-                    "gamma p / V, which "
-                    f"grows with p, governs; see the sensitivity study for the geometries that do give a minimum"
+                    f"our secant stiffness {trend}: with the base seams held the dome keeps its shape at dp0 = 0 "
+                    "(wall bending) and the finger reaches neither the plate nor a collapsed wall within 3 mm "
+                    f"(lowest skin point {s['curves'][0]['skin_plate_clearance_at_3mm_mm']:.2f} mm above the plate "
+                    "at dp0 = 0), so the gas stiffness gamma p / V, which grows with p, governs; a free base film, "
+                    "which lets the cell round up under the first kPa, gives an interior minimum "
+                    "(docs/reproduction.md, sensitivity)"
                 ),
             }
         )
