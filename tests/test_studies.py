@@ -3,6 +3,7 @@ search on stiffness functions with known minima, and the curve interpolants."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -92,3 +93,18 @@ def test_search_rejects_a_bad_range_and_a_tangent_without_force(tmp_path):
         opt.minimize_stiffness("s.yaml", "k", 0.8, 0.0, tmp_path)
     with pytest.raises(SceneError, match="at-force"):
         opt.minimize_stiffness("s.yaml", "k", 0.0, 0.8, tmp_path, kind="tangent")
+
+
+def test_search_where_no_run_converges_says_so(monkeypatch, tmp_path):
+    class Failing(FakeRuns):
+        def __call__(self, cases, outdir, jobs=None, progress=None):
+            out = super().__call__(cases, outdir, jobs, progress)
+            for r in out:
+                r.summary["converged"] = False
+            return out
+
+    monkeypatch.setattr(opt, "run_cases", Failing(lambda x: 1.0))
+    r = opt.minimize_stiffness(str(SCENES / "single_bubble.yaml"), "gas.initial_pressure_ratio", 0.0, 0.8, tmp_path)
+    assert not r.found and not r.converged and r.best is None and len(r.failed) == 5
+    assert "no run converged" in r.describe()
+    assert json.loads((tmp_path / "optimize.json").read_text())["best_value"] is None

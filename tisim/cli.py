@@ -171,9 +171,13 @@ def _optimize(args) -> int:
 
 
 def _reproduce(args) -> int:
-    from .reproduce import reproduce
+    from .reproduce import ReproductionError, reproduce
 
-    data = reproduce(args.outdir, quick=args.quick, jobs=args.jobs, scene_dir=args.scenes, progress=_say(args))
+    try:
+        data = reproduce(args.outdir, quick=args.quick, jobs=args.jobs, scene_dir=args.scenes, progress=_say(args))
+    except ReproductionError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_NUMERICAL
     for c in data["claims"]:
         print(f"  {c['verdict']:>18}: {c['claim']}  (study {c['study']}; ours {c['ours']})")
     print(

@@ -50,30 +50,41 @@ class OptimizeResult:
     rounds: int = 0
 
     @property
-    def best(self) -> Evaluation:
+    def found(self) -> bool:
+        """At least one run converged (failed runs have a nan stiffness and are left out)."""
+        return any(np.isfinite(e.stiffness) for e in self.evaluations)
+
+    @property
+    def best(self) -> Evaluation | None:
         ok = [e for e in self.evaluations if np.isfinite(e.stiffness)]
-        return min(ok, key=lambda e: e.stiffness)
+        return min(ok, key=lambda e: e.stiffness) if ok else None
 
     @property
     def bracket(self) -> tuple[float, float]:
+        if not self.found:
+            return self.lo, self.hi
         xs = [e.x for e in self.evaluations if np.isfinite(e.stiffness)]
         b = xs.index(self.best.x)
         return xs[max(b - 1, 0)], xs[min(b + 1, len(xs) - 1)]
 
     @property
     def converged(self) -> bool:
+        if not self.found:
+            return False
         a, c = self.bracket
         x = self.best.x
         return max(x - a, c - x) <= self.tol * (1 + 1e-9)
 
     @property
     def at_bound(self) -> bool:
-        return self.best.x in (self.lo, self.hi)
+        return self.found and self.best.x in (self.lo, self.hi)
 
     @property
     def unimodal(self) -> bool:
         """Sampled stiffness falls to the best value and rises after it."""
         k = np.array([e.stiffness for e in self.evaluations if np.isfinite(e.stiffness)])
+        if len(k) == 0:
+            return False
         b = int(np.argmin(k))
         return bool(np.all(np.diff(k[: b + 1]) <= 0) and np.all(np.diff(k[b:]) >= 0))
 
@@ -82,6 +93,9 @@ class OptimizeResult:
         return [e for e in self.evaluations if not np.isfinite(e.stiffness)]
 
     def describe(self) -> str:
+        failed = f"; {len(self.failed)} runs did not converge" if self.failed else ""
+        if not self.found:
+            return f"{self.param}: no run converged ({len(self.evaluations)} runs; see cases/*/summary.json)"
         b = self.best
         a, c = self.bracket
         where = " (at the bound of the range)" if self.at_bound else ""
@@ -90,7 +104,7 @@ class OptimizeResult:
         return (
             f"{self.param} = {b.x:.4g}{where} minimises the {self.kind} stiffness: {b.stiffness:.5g} N/m^2; "
             f"bracket [{a:.4g}, {c:.4g}], tolerance {self.tol:g}, {len(self.evaluations)} runs in "
-            f"{self.rounds} rounds, {state}{shape}"
+            f"{self.rounds} rounds, {state}{shape}{failed}"
         )
 
     def to_dict(self) -> dict:
@@ -101,8 +115,8 @@ class OptimizeResult:
             "tolerance": self.tol,
             "stiffness": self.kind,
             "at_force_N_per_m": self.at_force,
-            "best_value": self.best.x,
-            "best_stiffness_N_per_m2": self.best.stiffness,
+            "best_value": self.best.x if self.found else None,
+            "best_stiffness_N_per_m2": self.best.stiffness if self.found else None,
             "bracket": [a, c],
             "converged": self.converged,
             "at_bound": self.at_bound,
@@ -168,9 +182,7 @@ def minimize_stiffness(
 
 
 def _settled(res: OptimizeResult) -> bool:
-    if not any(np.isfinite(e.stiffness) for e in res.evaluations):
-        return True  # nothing converged: nothing to refine
-    return res.converged
+    return res.converged or not res.found  # nothing converged: nothing to refine
 
 
 def _next_points(res: OptimizeResult) -> list[float]:
@@ -231,10 +243,11 @@ def plot_search(res: OptimizeResult, path) -> None:
     sc = ax.scatter([e.x for e in ok], [e.stiffness for e in ok], c=[e.round for e in ok], cmap="viridis", zorder=3)
     fig.colorbar(sc, ax=ax, label="search round")
     b = res.best
-    ax.plot([b.x], [b.stiffness], "r*", ms=14, zorder=4, label=f"minimum {res.param.split('.')[-1]} = {b.x:.3g}")
+    if b is not None:
+        ax.plot([b.x], [b.stiffness], "r*", ms=14, zorder=4, label=f"minimum {res.param.split('.')[-1]} = {b.x:.3g}")
+        ax.legend()
     ax.set_xlabel(res.param)
     ax.set_ylabel(stiffness_label(res.kind, res.at_force))
     ax.grid(alpha=0.3)
-    ax.legend()
     fig.tight_layout()
     save_figure(fig, path)

@@ -36,6 +36,11 @@ from .result import Fields, atomic_write_text, load_fields
 from .scene import SceneError, load_scene
 from .sweep import Case, case_reporter, run_cases
 
+
+class ReproductionError(RuntimeError):
+    """A run the comparison needs did not converge (its summary.json says why)."""
+
+
 REFERENCE_FORCE = 104.0  # N/m: the study's reference load (its Figs. 5, 6)
 PRESSURE_KEY = "gas.initial_pressure_ratio"
 
@@ -100,6 +105,7 @@ def reproduce(outdir, quick: bool = False, jobs: int | None = None, scene_dir=No
     ]
     say(f"curves: {len(cases)} runs")
     curves = run_cases(cases, out / "curves", jobs, case_reporter(say))
+    _require_converged(curves)
     family = {s.name: [c for c in curves if c.case.name.startswith(s.name + "_")] for s in SETUPS}
 
     # 2. minimum-stiffness pressure of each configuration
@@ -119,6 +125,8 @@ def reproduce(outdir, quick: bool = False, jobs: int | None = None, scene_dir=No
             progress=case_reporter(say),
         )
         say("  " + optimum[s.name].describe())
+        if not optimum[s.name].found:
+            raise ReproductionError(f"{s.name}: {optimum[s.name].describe()}")
 
     # 3. fields at the reference force
     states = _reference_states(out, sdir, res, optimum, jobs, say)
@@ -150,6 +158,14 @@ class ReferenceState:
     extended: bool  # True: rerun beyond d_max to reach the force
 
 
+def _require_converged(cases) -> None:
+    failed = [c for c in cases if not c.converged]
+    if failed:
+        raise ReproductionError(
+            "not converged: " + "; ".join(f"{c.case.name} ({c.summary['failure']})" for c in failed)
+        )
+
+
 def _reference_states(out, sdir, res, optimum, jobs, say) -> list[ReferenceState]:
     wanted = []  # (setup, pressure, role, CaseResult)
     for s in SETUPS:
@@ -179,11 +195,9 @@ def _reference_states(out, sdir, res, optimum, jobs, say) -> list[ReferenceState
             )
     if reruns:
         say(f"reference force: {len(reruns)} curves rerun beyond 3 mm to reach {REFERENCE_FORCE:g} N/m")
-    extended = (
-        {r.case.name.split("_to_")[0]: r for r in run_cases(reruns, out / "reference", jobs, case_reporter(say))}
-        if reruns
-        else {}
-    )
+    ext_runs = run_cases(reruns, out / "reference", jobs, case_reporter(say)) if reruns else []
+    _require_converged(ext_runs)
+    extended = {r.case.name.split("_to_")[0]: r for r in ext_runs}
     states = []
     for s, p, role, c in wanted:
         ext = extended.get(f"{s.name}_dp0={p:.6g}")

@@ -61,7 +61,14 @@ def variants(scene) -> list[tuple[str, list[str]]]:
     for base in ("free", "seams", "bonded"):
         if base != b.base:
             out.append((f"base: {base}", [f"bubbles.{i}.base={base}" for i in range(len(scene.bubbles))]))
-    out.append(("rigid probe R = 7 mm", ["fingertip=null", "probe.radius=7.0e-3", "probe.center_x=0.0"]))
+    # the rigid probe squeezes the walls against the plate and each other: twice the increments
+    n = 2 * scene.loading.increments
+    out.append(
+        (
+            "rigid probe R = 7 mm",
+            ["fingertip=null", "probe.radius=7.0e-3", "probe.center_x=0.0", f"loading.increments={n}"],
+        )
+    )
     return out
 
 
@@ -71,6 +78,7 @@ def main() -> int:
     ap.add_argument("-j", "--jobs", type=int, default=None)
     ap.add_argument("-o", "--outdir", default="out/sensitivity")
     ap.add_argument("--only", choices=[s.name for s in SETUPS], default=None)
+    ap.add_argument("--variant", default=None, help="run only the variants whose label contains this text")
     args = ap.parse_args()
     res = RESOLUTIONS["full" if args.full else "quick"]
     out = Path(args.outdir)
@@ -82,6 +90,8 @@ def main() -> int:
         path = ROOT / "scenes" / s.scene_file
         scene = tisim.load_scene(path, list(res.overrides))
         for k, (label, ov) in enumerate(variants(scene)):
+            if args.variant and args.variant not in label:
+                continue
             t = time.perf_counter()
             o = minimize_stiffness(
                 str(path),
@@ -99,9 +109,12 @@ def main() -> int:
                 "setup": s.name,
                 "variant": label,
                 "overrides": ov,
-                "min_pressure": o.best.x,
+                "min_pressure": o.best.x if o.found else float("nan"),
                 "bracket": list(o.bracket),
-                "min_stiffness_N_per_m2": o.best.stiffness,
+                "min_stiffness_N_per_m2": o.best.stiffness if o.found else float("nan"),
+                "force_at_max_at_min_N_per_m": o.best.case.summary["force_at_max_displacement_N_per_m"]
+                if o.found
+                else float("nan"),
                 "stiffness_at_0_N_per_m2": k_at.get(0.0),
                 "stiffness_at_study_min_N_per_m2": k_at.get(round(s.study_min, 9)),
                 "unimodal": o.unimodal,
@@ -112,17 +125,22 @@ def main() -> int:
             rows.append(row)
             print(f"{s.name:6s} {label:26s} {o.describe()}", flush=True)
     (out).mkdir(parents=True, exist_ok=True)
-    (out / "sensitivity.json").write_text(json.dumps({"resolution": res.name, "rows": rows}, indent=2) + "\n")
+    tag = "_".join(x for x in (args.only, args.variant) if x)
+    (out / f"sensitivity{'_' + tag if tag else ''}.json").write_text(
+        json.dumps({"resolution": res.name, "rows": rows}, indent=2) + "\n"
+    )
     print(f"\nresolution {res.name}, {time.perf_counter() - t0:.0f} s\n")
-    print("| configuration | variant | min-stiffness dp0/p_at | bracket | k_min [N/m^2] | k(0) | k(study's min) |")
-    print("|---|---|---|---|---|---|---|")
+    print(
+        "| configuration | variant | min-stiffness dp0/p_at | bracket | k_min [N/m^2] | F(3 mm) there [N/m] | k(0) | k(study's min) |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         note = "" if r["converged"] else " (not converged)"
         note += "" if r["unimodal"] else " (not unimodal)"
         lo, hi = r["bracket"]
         cells = [r["setup"], r["variant"], f"{r['min_pressure']:.3g}{note}", f"{lo:.3g}-{hi:.3g}"]
-        cells += [f"{r[k]:.4g}" for k in ("min_stiffness_N_per_m2", "stiffness_at_0_N_per_m2")]
-        cells.append(f"{r['stiffness_at_study_min_N_per_m2']:.4g}")
+        keys = ("min_stiffness_N_per_m2", "force_at_max_at_min_N_per_m", "stiffness_at_0_N_per_m2")
+        cells += [f"{r[k]:.4g}" for k in keys + ("stiffness_at_study_min_N_per_m2",)]
         print("| " + " | ".join(cells) + " |")
     return 0
 
