@@ -131,7 +131,8 @@ def main() -> int:
     )
     print(f"\nresolution {res.name}, {time.perf_counter() - t0:.0f} s\n")
     print(
-        "| configuration | variant | min-stiffness dp0/p_at | bracket | k_min [N/m^2] | F(3 mm) there [N/m] | k(0) | k(study's min) |"
+        "| configuration | variant | min-stiffness dp0/p_at | bracket | k_min [N/m^2] | F(3 mm) there [N/m] "
+        "| k(0) | k(study's min) |"
     )
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
