@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .mesh.fingertip import SOFT_TISSUE
 from .result import Fields, load_fields, save_figure
 
 
@@ -62,31 +63,48 @@ def _plate(ax, xlim):
 
 
 def plot_shapes(path, family: dict, titles: dict) -> None:
+    """Top row: bubbles and fingertip at touch for every dp0; bottom row: the bubbles
+    enlarged, where the inflation shows."""
     plt = _plt()
-    fig, axes = plt.subplots(1, len(family), figsize=(6.0 * len(family), 4.6), dpi=120)
-    for ax, (name, cases) in zip(np.atleast_1d(axes), family.items()):
-        cmap = plt.get_cmap("viridis")
-        for i, c in enumerate(cases):
-            f = load_fields(c.outdir)
-            nf, mir = f.n_finger_nodes, _mirrored(f)
-            col = cmap(i / max(len(cases) - 1, 1))
-            p = dict(c.case.params)["gas.initial_pressure_ratio"]
-            if i == 0:
-                _draw_lines(ax, f.node_X, f.seg_nodes, mir, colors="k", linestyles="--", lw=1.0, label="undeformed")
-            _draw_lines(ax, f.node_X + f.u_touch, f.seg_nodes, mir, colors=[col], lw=1.6, label=f"dp0/p_at = {p}")
-            x = f.node_X[:nf] + f.u_touch[:nf]
-            _draw_lines(ax, x, _boundary_edges(f), mir, colors=[col], lw=0.6)
-        xmax = 1e3 * max(np.max(np.abs(load_fields(c.outdir).node_X[:, 0])) for c in cases)
-        _plate(ax, (-xmax, xmax))
-        ax.set_xlim(-xmax, xmax)
-        ax.autoscale(axis="y")
-        ax.set_ylim(-0.6, None)
-        ax.set_aspect("equal")
-        ax.set_xlabel("x [mm]")
-        ax.set_ylabel("y [mm]")
-        ax.set_title(titles.get(name, name))
-        ax.legend(fontsize=7, loc="upper right")
-    fig.suptitle("Bubbles inflated to dp0 and the fingertip placed touching (membranes coloured by dp0)")
+    n = len(family)
+    fig, axes = plt.subplots(2, n, figsize=(6.0 * n, 8.0), dpi=120, squeeze=False, height_ratios=(1.6, 1.0))
+    cmap = plt.get_cmap("viridis")
+    for col_axes, (name, cases) in zip(axes.T, family.items()):
+        fields = [load_fields(c.outdir) for c in cases]
+        xmax = 1e3 * max(np.max(np.abs(f.node_X[:, 0])) for f in fields)
+        top = 1e3 * max(np.max((f.node_X + f.u_touch)[f.n_finger_nodes :, 1]) for f in fields)
+        for ax, zoom in zip(col_axes, (False, True)):
+            for i, (c, f) in enumerate(zip(cases, fields)):
+                nf, mir = f.n_finger_nodes, _mirrored(f)
+                col = cmap(i / max(len(cases) - 1, 1))
+                p = dict(c.case.params)["gas.initial_pressure_ratio"]
+                if i == 0:
+                    _draw_lines(
+                        ax,
+                        f.node_X,
+                        f.seg_nodes,
+                        mir,
+                        colors="r",
+                        linestyles="--",
+                        lw=1.2,
+                        zorder=5,
+                        label="undeformed",
+                    )
+                _draw_lines(ax, f.node_X + f.u_touch, f.seg_nodes, mir, colors=[col], lw=1.4, label=f"dp0/p_at = {p}")
+                _draw_lines(ax, f.node_X[:nf] + f.u_touch[:nf], _boundary_edges(f), mir, colors=[col], lw=0.6)
+            _plate(ax, (-xmax, xmax))
+            ax.set_xlim(-xmax, xmax)
+            if zoom:
+                ax.set_ylim(-0.6, top * 1.25)
+            else:
+                ax.autoscale(axis="y")
+                ax.set_ylim(-0.6, None)
+                ax.set_title(titles.get(name, name))
+                ax.legend(fontsize=7, loc="upper right")
+            ax.set_aspect("equal")
+            ax.set_xlabel("x [mm]")
+            ax.set_ylabel("y [mm]")
+    fig.suptitle("Bubbles inflated to dp0 and the fingertip placed touching (lines coloured by dp0; below: enlarged)")
     fig.tight_layout()
     save_figure(fig, path)
 
@@ -137,26 +155,34 @@ def plot_maps(path, states: list, peaks_of: list, force: float, title: str) -> N
 
     plt = _plt()
     fig, axes = plt.subplots(len(states), 2, figsize=(11.0, 4.2 * len(states)), dpi=110, squeeze=False)
+
+    def bone_frame_uy(st):  # mm: as if the plate rose into a held finger
+        uy = (st.u - st.fields.u_touch)[:, 1] * 1e3
+        return uy - uy[st.fields.bone_nodes].mean()
+
+    # one colour scale per column, so the rows compare directly
+    vmax_u = max(np.max(np.abs(bone_frame_uy(st)[: st.fields.n_finger_nodes])) for st in states)
+    vmax_e = max(np.max(np.abs(st.J - 1.0)[np.isin(st.fields.elem_layer, SOFT_TISSUE)]) for st in states)
     for row, st, peaks in zip(axes, states, peaks_of):
         f = st.fields
         nf, mir = f.n_finger_nodes, _mirrored(f)
         x = (f.node_X + st.u) * 1e3
-        uy = (st.u - f.u_touch)[:, 1] * 1e3
-        uy = uy - uy[f.bone_nodes].mean()  # the bone's frame: as if the plate rose into a held finger
+        uy = bone_frame_uy(st)
         quads = f.elem_nodes
         tris = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
-        ev = np.concatenate([st.J - 1.0, st.J - 1.0])
+        # soft tissue only (the study's maps); skin and nail are drawn grey
+        ev = np.ma.masked_where(~np.isin(f.elem_layer, SOFT_TISSUE), st.J - 1.0)
+        ev = np.ma.concatenate([ev, ev])
         copies = [(x, tris)]
         if mir:
             copies.append((x * np.array([-1.0, 1.0]), tris[:, ::-1]))
-        vmax_u = np.max(np.abs(uy[:nf]))
-        vmax_e = np.max(np.abs(st.J - 1.0))
         for ax, what in zip(row, ("u", "e")):
             for xc, t in copies:
                 tri = mtri.Triangulation(xc[:, 0], xc[:, 1], t)
                 if what == "u":
                     pc = ax.tripcolor(tri, uy, shading="gouraud", cmap="viridis", vmin=0.0, vmax=vmax_u)
                 else:
+                    ax.tripcolor(tri, facecolors=np.zeros(len(t)), cmap="Greys", vmin=-1, vmax=3, edgecolors="none")
                     pc = ax.tripcolor(tri, facecolors=ev, cmap="RdBu_r", vmin=-vmax_e, vmax=vmax_e, edgecolors="none")
             _draw_lines(ax, f.node_X + st.u, f.seg_nodes, mir, colors="k", lw=1.2)
             _draw_lines(ax, f.node_X[:nf] + st.u[:nf], _boundary_edges(f), mir, colors="0.2", lw=0.5)
@@ -185,7 +211,7 @@ def plot_maps(path, states: list, peaks_of: list, force: float, title: str) -> N
             ax.set_xlabel("x [mm]")
             ax.set_ylabel("y [mm]")
             ax.set_title(
-                f"dp0/p_at = {st.pressure:.3g} ({st.role}), F = {force:g} N/m at d = {st.d_ref * 1e3:.3f} mm",
+                f"dp0/p_at = {st.pressure:.3g} ({st.role}): d = {st.d_ref * 1e3:.3f} mm at {force:g} N/m",
                 fontsize=9,
             )
     fig.suptitle(title)

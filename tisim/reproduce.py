@@ -405,9 +405,8 @@ def claims(data) -> list[dict]:
                     f"our secant stiffness {trend}: with the base seams held the dome keeps its shape at dp0 = 0 "
                     "(wall bending) and the finger reaches neither the plate nor a collapsed wall within 3 mm "
                     f"(lowest skin point {s['curves'][0]['skin_plate_clearance_at_3mm_mm']:.2f} mm above the plate "
-                    "at dp0 = 0), so the gas stiffness gamma p / V, which grows with p, governs; a free base film, "
-                    "which lets the cell round up under the first kPa, gives an interior minimum "
-                    "(docs/reproduction.md, sensitivity)"
+                    "at dp0 = 0), so the gas stiffness gamma p / V, which grows with p, governs; the base "
+                    "condition decides this (docs/reproduction.md, sensitivity)"
                 ),
             }
         )
