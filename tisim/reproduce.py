@@ -33,8 +33,8 @@ from .curves import displacement_at_force, secant_stiffness
 from .mesh.fingertip import INNER_SKIN, LAYER_NAMES, OUTER_SKIN, SOFT_TISSUE
 from .optimize import minimize_stiffness
 from .result import Fields, atomic_write_text, load_fields
-from .scene import SceneError, load_scene
-from .sweep import Case, case_reporter, run_cases
+from .scene import SceneError
+from .sweep import Case, CaseResult, case_reporter, run_cases
 
 
 class ReproductionError(RuntimeError):
@@ -136,6 +136,14 @@ def reproduce(outdir, quick: bool = False, jobs: int | None = None, scene_dir=No
     from . import figures
 
     figures.write_all(out, data, family, optimum, states, REFERENCE_FORCE)
+    runs = (
+        curves
+        + [e.case for o in optimum.values() for e in o.evaluations if e.round > 0]
+        + [s.source for s in states if s.extended]
+    )
+    data["runs"] = len(runs)
+    data["runs_reused"] = sum(r.reused for r in runs)
+    data["run_time_sum_s"] = sum(r.summary["wall_time_s"] for r in runs)
     data["figures"] = sorted(p.name for p in out.glob("*.png"))
     data["wall_time_s"] = time.perf_counter() - t0
     atomic_write_text(out / "reproduction.json", json.dumps(data, indent=2) + "\n")
@@ -150,7 +158,7 @@ class ReferenceState:
     setup: str
     pressure: float
     role: str  # "zero", "study minimum", "our minimum" (joined when they coincide)
-    case_dir: Path
+    source: CaseResult  # the run the fields come from
     fields: Fields
     d_ref: float  # m: bone displacement at the reference force
     u: np.ndarray  # (N, 2) m
@@ -207,7 +215,7 @@ def _reference_states(out, sdir, res, optimum, jobs, say) -> list[ReferenceState
             d_ref, u, J = f.at_force(REFERENCE_FORCE)
         except ValueError as exc:
             raise RuntimeError(f"{s.name} dp0/p_at = {p:g}: {exc}") from None
-        states.append(ReferenceState(s.name, p, role, src.outdir, f, d_ref, u, J, ext is not None))
+        states.append(ReferenceState(s.name, p, role, src, f, d_ref, u, J, ext is not None))
     return states
 
 
@@ -325,7 +333,7 @@ def _collect(res, family, optimum, states, wall) -> dict:
                 "role": st.role,
                 "displacement_at_reference_force_mm": st.d_ref * 1e3,
                 "extended_run": st.extended,
-                "case_dir": str(st.case_dir),
+                "case_dir": str(st.source.outdir),
                 "volumetric_strain_max": strain_maximum(st),
                 "volumetric_strain_interior_max": strain_maximum(st, BONE_ZONE),
                 "displacement": displacement_maximum(st),
@@ -563,7 +571,9 @@ def report_markdown(data) -> str:
         "",
         f"tisim {data['tisim_version']}, resolution `{data['resolution']}` "
         f"(overrides: {', '.join(data['overrides'])}), "
-        f"wall time {data['wall_time_s']:.0f} s. Reference force {data['reference_force_N_per_m']:g} N/m. "
+        f"wall time {data['wall_time_s']:.0f} s for {data['runs']} runs ({data['runs_reused']} reused from an earlier "
+        f"invocation; {data['run_time_sum_s']:.0f} s summed over the runs). "
+        f"Reference force {data['reference_force_N_per_m']:g} N/m. "
         "Stiffness = secant F(3 mm) / 3 mm. Fields at the reference force are interpolated linearly in the load "
         "between the two converged increments that bracket it.",
         "",
@@ -624,11 +634,3 @@ def report_markdown(data) -> str:
             )
     lines += ["", "## Figures", ""] + [f"![{p}]({p})" for p in data.get("figures", [])] + [""]
     return "\n".join(lines)
-
-
-def check_scenes(scene_dir=None) -> None:
-    """Validate the two scenes with every resolution's overrides (SceneError if bad)."""
-    sdir = find_scene_dir(scene_dir)
-    for s in SETUPS:
-        for res in RESOLUTIONS.values():
-            load_scene(sdir / s.scene_file, list(res.overrides))

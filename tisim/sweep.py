@@ -65,6 +65,7 @@ class CaseResult(CurveAccess):
     outdir: Path
     summary: dict
     history: dict  # column -> (K,) array
+    reused: bool = False  # read back from a complete earlier run instead of run now
 
     @property
     def converged(self) -> bool:
@@ -157,7 +158,7 @@ def run_cases(
     for i, (case, _, scene) in enumerate(plans):
         prior = load_complete(outdir / case.name, scene) if resume else None
         if prior is not None:
-            results[i] = CaseResult(case, outdir / case.name, *prior)
+            results[i] = CaseResult(case, outdir / case.name, *prior, reused=True)
             if progress:
                 progress(i + 1 - len(todo), len(cases), results[i])
         else:

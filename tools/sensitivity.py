@@ -7,7 +7,7 @@ constants (inner skin and subcutaneous together) and membrane constants at
 -20 % / +20 %, the three bubble base conditions, and a rigid 7 mm probe in place
 of the fingertip. Prints a markdown table and writes sensitivity.json:
 
-    python tools/sensitivity.py [--full] [-j N] [-o out/sensitivity] [--only single]
+    python tools/sensitivity.py [--full] [-j N] [-o out/sensitivity] [--only single] [--variant probe] [--set k=v]
 
 Default resolution is `--quick` of tisim reproduce (0.8 mm elements, 0.5 mm
 increments); `--full` uses the reproduction mesh.
@@ -79,6 +79,9 @@ def main() -> int:
     ap.add_argument("-o", "--outdir", default="out/sensitivity")
     ap.add_argument("--only", choices=[s.name for s in SETUPS], default=None)
     ap.add_argument("--variant", default=None, help="run only the variants whose label contains this text")
+    ap.add_argument(
+        "--set", dest="extra", action="append", default=[], metavar="KEY=VALUE", help="override in every run"
+    )
     args = ap.parse_args()
     res = RESOLUTIONS["full" if args.full else "quick"]
     out = Path(args.outdir)
@@ -88,7 +91,7 @@ def main() -> int:
         if args.only and s.name != args.only:
             continue
         path = ROOT / "scenes" / s.scene_file
-        scene = tisim.load_scene(path, list(res.overrides))
+        scene = tisim.load_scene(path, list(res.overrides) + args.extra)
         for k, (label, ov) in enumerate(variants(scene)):
             if args.variant and args.variant not in label:
                 continue
@@ -102,7 +105,7 @@ def main() -> int:
                 tol=res.tol,
                 initial=list(s.pressures),
                 jobs=args.jobs,
-                overrides=list(res.overrides) + ov,
+                overrides=list(res.overrides) + args.extra + ov,
             )
             k_at = {round(e.x, 9): e.stiffness for e in o.evaluations}
             row = {
