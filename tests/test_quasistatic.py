@@ -115,3 +115,30 @@ def test_failed_increment_is_restored_and_retried_in_halves(single, monkeypatch)
     assert r.converged, r.failure
     assert any("increment 3/5" in c and "sub-step 1" in c for c in labels)
     np.testing.assert_allclose(r.force, single.force, rtol=2e-3)
+
+
+def test_failed_inflation_is_ramped_in_pressure_steps(single, monkeypatch):
+    """Inject a numerical failure (state corrupted) into the one-shot inflation: the run
+    restores the uninflated state, ramps the pressure in two steps and ends on the same curve."""
+    from tisim.solver import NumericalFailure, Relaxation
+
+    labels = []
+    original = Relaxation.solve
+
+    def flaky(self, context):
+        labels.append(context)
+        if context == "inflation":
+            self.dev.put("node_u", np.full((self.model.n_nodes, 2), np.nan))
+            raise NumericalFailure("injected")
+        return original(self, context)
+
+    monkeypatch.setattr(Relaxation, "solve", flaky)
+    r = run("single_bubble")
+    assert r.converged, r.failure
+    assert labels[:3] == ["inflation", "inflation, pressure step 1/2", "inflation, pressure step 2/2"]
+    np.testing.assert_allclose(
+        r.summary["cells"][0]["inflated_area_m2"],
+        single.summary["cells"][0]["inflated_area_m2"],
+        rtol=1e-5,  # DR tolerance
+    )
+    np.testing.assert_allclose(r.force, single.force, rtol=2e-3)

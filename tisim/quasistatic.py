@@ -97,9 +97,7 @@ class QuasiStaticRun:
         u[: m.n_finger_nodes, 1] = 10.0 * (s.fingertip.height if s.fingertip else 0.0)  # finger out of the way
         dev.put("node_u", u)
         dev.set_params(ELEMS=0, PROBE=0)
-        stats = self.relax.solve("inflation")
-        self.inflation_steps = stats.steps
-        self.total_steps += stats.steps
+        stats = self._inflate_in(1, groups, dp0, self._save())
         if not stats.converged:
             raise NumericalFailure(self._not_converged("inflation", stats))
         area = dev.get("cell_area")
@@ -110,6 +108,29 @@ class QuasiStaticRun:
             groups[c] = [GAS_ISENTROPIC, s.gas.atmospheric_pressure + dp0, area[m.cell_group == g].sum(), 0.0]
         dev.put("group_params", groups)
         dev.set_params(ELEMS=m.n_elems)
+
+    def _inflate_in(self, n: int, groups: np.ndarray, dp0: float, start: dict) -> IncrementStats:
+        """Relax the cells at dp0 reached in n equal pressure steps. On a numerical failure
+        (e.g. a free base film folding through its cell in the transient of a sudden
+        pressure) the start state is restored and the pressure ramped in twice as many
+        steps, at most 2^MAX_CUTS."""
+        try:
+            for k in range(1, n + 1):
+                groups[:, 3] = dp0 * k / n
+                self.dev.put("group_params", groups)
+                stats = self.relax.solve("inflation" + (f", pressure step {k}/{n}" if n > 1 else ""))
+                self.inflation_steps += stats.steps
+                self.total_steps += stats.steps
+                if not stats.converged:
+                    return stats
+            return stats
+        except NumericalFailure:
+            self.inflation_steps += self.relax.last_steps
+            self.total_steps += self.relax.last_steps
+            if n >= 2**MAX_CUTS:
+                raise
+            self._restore(start)
+            return self._inflate_in(2 * n, groups, dp0, start)
 
     def _membranes(self, u: np.ndarray) -> list:
         m = self.model

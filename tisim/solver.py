@@ -219,8 +219,13 @@ class Relaxation:
         if diag[D.D_BAD_CELL]:
             c = int(diag[D.D_BAD_CELL]) - 1
             raise NumericalFailure(
-                f"gas cell {c} collapsed (area <= 0) during {context}, step {steps}; "
-                f"hint: a smaller loading.max_displacement or more increments"
+                f"gas cell {c} collapsed (area <= 0) during {context}, step {steps}; hint: "
+                + (
+                    "the wall folds through its cell while inflating: try another bubbles[i].base "
+                    "(a free base film is the usual cause) or a finer mesh.element_size"
+                    if context.startswith("inflation")
+                    else "a smaller loading.max_displacement or more loading.increments"
+                )
             )
 
     def describe_node(self, node: int) -> str:
