@@ -94,10 +94,9 @@ def test_double_bubble_half_model_runs():
     np.testing.assert_allclose(r.history["plate_force_N_per_m"][1:], r.force[1:], rtol=2e-3)
 
 
-def test_failed_increment_is_restored_and_retried_in_halves(single, monkeypatch):
-    """Inject a numerical failure (with the state corrupted) into the first attempt of one
-    increment: the run restores the last converged state, takes that step in two halves and
-    ends on the same curve."""
+def inject_failure(monkeypatch, fails) -> list:
+    """Make the relaxation raise NumericalFailure (with the state corrupted) for every solve
+    whose context label satisfies `fails`; returns the list of labels solved."""
     from tisim.solver import NumericalFailure, Relaxation
 
     labels = []
@@ -105,12 +104,19 @@ def test_failed_increment_is_restored_and_retried_in_halves(single, monkeypatch)
 
     def flaky(self, context):
         labels.append(context)
-        if context.startswith("increment 3/") and "sub-step" not in context:
+        if fails(context):
             self.dev.put("node_u", np.full((self.model.n_nodes, 2), np.nan))
             raise NumericalFailure("injected")
         return original(self, context)
 
     monkeypatch.setattr(Relaxation, "solve", flaky)
+    return labels
+
+
+def test_failed_increment_is_restored_and_retried_in_halves(single, monkeypatch):
+    """Inject a numerical failure into the first attempt of one increment: the run restores
+    the last converged state, takes that step in two halves and ends on the same curve."""
+    labels = inject_failure(monkeypatch, lambda c: c.startswith("increment 3/") and "sub-step" not in c)
     r = run("single_bubble")
     assert r.converged, r.failure
     assert any("increment 3/5" in c and "sub-step 1" in c for c in labels)
@@ -118,27 +124,12 @@ def test_failed_increment_is_restored_and_retried_in_halves(single, monkeypatch)
 
 
 def test_failed_inflation_is_ramped_in_pressure_steps(single, monkeypatch):
-    """Inject a numerical failure (state corrupted) into the one-shot inflation: the run
-    restores the uninflated state, ramps the pressure in two steps and ends on the same curve."""
-    from tisim.solver import NumericalFailure, Relaxation
-
-    labels = []
-    original = Relaxation.solve
-
-    def flaky(self, context):
-        labels.append(context)
-        if context == "inflation":
-            self.dev.put("node_u", np.full((self.model.n_nodes, 2), np.nan))
-            raise NumericalFailure("injected")
-        return original(self, context)
-
-    monkeypatch.setattr(Relaxation, "solve", flaky)
+    """Inject a numerical failure into the one-shot inflation: the run restores the
+    uninflated state, ramps the pressure in two steps and ends on the same curve."""
+    labels = inject_failure(monkeypatch, lambda c: c == "inflation")
     r = run("single_bubble")
     assert r.converged, r.failure
     assert labels[:3] == ["inflation", "inflation, pressure step 1/2", "inflation, pressure step 2/2"]
-    np.testing.assert_allclose(
-        r.summary["cells"][0]["inflated_area_m2"],
-        single.summary["cells"][0]["inflated_area_m2"],
-        rtol=1e-5,  # DR tolerance
-    )
+    area, area_single = (x.summary["cells"][0]["inflated_area_m2"] for x in (r, single))
+    np.testing.assert_allclose(area, area_single, rtol=1e-5)  # within the relaxation tolerance
     np.testing.assert_allclose(r.force, single.force, rtol=2e-3)
