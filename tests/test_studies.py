@@ -108,3 +108,29 @@ def test_search_where_no_run_converges_says_so(monkeypatch, tmp_path):
     assert not r.found and not r.converged and r.best is None and len(r.failed) == 5
     assert "no run converged" in r.describe()
     assert json.loads((tmp_path / "optimize.json").read_text())["best_value"] is None
+
+
+def test_search_narrows_past_a_failed_run(monkeypatch, tmp_path):
+    """A run that fails next to the minimum must not stall the search: it bisects between the
+    failed value and the best one and still converges to the tolerance."""
+
+    class FailingNear(FakeRuns):
+        def __call__(self, cases, outdir, jobs=None, progress=None):
+            out = super().__call__(cases, outdir, jobs, progress)
+            for r in out:
+                r.summary["converged"] = not (0.04 < float(r.case.params[0][1]) < 0.05)
+            return out
+
+    runs = FailingNear(lambda x: 3e4 * (1.0 + (x - 0.0875) ** 2 * 50))
+    monkeypatch.setattr(opt, "run_cases", runs)
+    r = opt.minimize_stiffness(
+        str(SCENES / "single_bubble.yaml"),
+        "gas.initial_pressure_ratio",
+        0.0,
+        0.7,
+        tmp_path,
+        tol=0.01,
+        initial=[0.0, 0.0875, 0.175, 0.35, 0.7],
+    )
+    assert r.failed and r.converged, r.describe()
+    assert abs(r.best.x - 0.0875) <= 0.01

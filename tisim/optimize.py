@@ -175,8 +175,9 @@ def minimize_stiffness(
         first = list(np.linspace(lo, hi, max(points, 3))) if initial is None else list(initial)
         _evaluate(res, first, scene, overrides, outdir, jobs, 0, progress)
     while not _settled(res) and res.rounds < MAX_ROUNDS:
+        if not _evaluate(res, _next_points(res), scene, overrides, outdir, jobs, res.rounds + 1, progress):
+            break  # every next point already ran (and failed): the search cannot narrow further
         res.rounds += 1
-        _evaluate(res, _next_points(res), scene, overrides, outdir, jobs, res.rounds, progress)
     write_outputs(res, outdir)
     return res
 
@@ -186,16 +187,21 @@ def _settled(res: OptimizeResult) -> bool:
 
 
 def _next_points(res: OptimizeResult) -> list[float]:
+    """Midpoints between the best value and its nearest sampled neighbours, counting runs
+    that failed (so the search narrows towards a failed value instead of stalling on it)."""
     b = res.best.x
-    a, c = res.bracket
+    xs = sorted(e.x for e in res.evaluations)
+    i = xs.index(b)
+    a, c = xs[max(i - 1, 0)], xs[min(i + 1, len(xs) - 1)]
     if a == b:  # best at the lower end of the samples
         return [b + (c - b) / 3, b + 2 * (c - b) / 3]
     if c == b:
         return [a + (b - a) / 3, a + 2 * (b - a) / 3]
-    return [x for x in ((a + b) / 2, (b + c) / 2) if max(abs(x - a), abs(x - c)) > 0]
+    return [(a + b) / 2, (b + c) / 2]
 
 
-def _evaluate(res, xs, scene, overrides, outdir, jobs, rnd, progress) -> None:
+def _evaluate(res, xs, scene, overrides, outdir, jobs, rnd, progress) -> int:
+    """Run the values not yet run; returns how many were new."""
     seen = {round(e.x, 12) for e in res.evaluations}
     xs = [float(x) for x in xs if round(float(x), 12) not in seen]
     short = res.param.split(".")[-1]
@@ -211,6 +217,7 @@ def _evaluate(res, xs, scene, overrides, outdir, jobs, rnd, progress) -> None:
     for x, c in zip(xs, run_cases(cases, outdir / "cases", jobs, progress)):
         res.evaluations.append(Evaluation(x, case_stiffness(c, res.kind, res.at_force), c, rnd))
     res.evaluations.sort(key=lambda e: e.x)
+    return len(xs)
 
 
 def write_outputs(res: OptimizeResult, outdir: Path) -> None:
@@ -245,7 +252,13 @@ def plot_search(res: OptimizeResult, path) -> None:
     b = res.best
     if b is not None:
         ax.plot([b.x], [b.stiffness], "r*", ms=14, zorder=4, label=f"minimum {res.param.split('.')[-1]} = {b.x:.3g}")
-        ax.legend()
+    for e in res.failed:  # runs that did not converge: marked on the lower axis
+        ax.axvline(e.x, color="r", ls=":", lw=1)
+        ax.plot([e.x], [0.0], "rx", transform=ax.get_xaxis_transform(), ms=9, clip_on=False)
+    if res.failed:
+        ax.plot([], [], "rx", label=f"{len(res.failed)} run(s) not converged")
+    if b is not None or res.failed:
+        ax.legend(loc="best", fontsize=8)
     ax.set_xlabel(res.param)
     ax.set_ylabel(stiffness_label(res.kind, res.at_force))
     ax.grid(alpha=0.3)

@@ -270,7 +270,9 @@ def plot_overlays(sweep_result: SweepResult) -> None:
     if not res:
         return
     labels = [", ".join(f"{k.split('.')[-1]} = {v}" for k, v in r.case.params) for r in res]
-    plot_force_displacement(res, sweep_result.outdir / "force_displacement.png", title="sweep", labels=labels)
+    plot_force_displacement(
+        res, sweep_result.outdir / "force_displacement.png", title=f"sweep of {res[0].summary['scene']}", labels=labels
+    )
     key, values = sweep_result.params[0]
     try:
         xs = {v: float(parse_yaml(v)) for v in values}
