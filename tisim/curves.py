@@ -19,13 +19,22 @@ def secant_stiffness(d: np.ndarray, F: np.ndarray) -> float:
     return float(F[-1] / d[-1])
 
 
-def displacement_at_force(d: np.ndarray, F: np.ndarray, force: float) -> float:
-    """d where the piecewise-linear curve first reaches `force` (nan if it never does)."""
+def force_bracket(F: np.ndarray, force: float) -> tuple[int, float] | None:
+    """(k, t): the curve first reaches `force` at t in [0, 1] of the way from increment
+    k - 1 to k (linear in the load); None if it never does."""
     above = np.flatnonzero(F >= force)
     if len(above) == 0 or above[0] == 0:
-        return float("nan")
+        return None
     k = int(above[0])
-    t = (force - F[k - 1]) / (F[k] - F[k - 1])
+    return k, float((force - F[k - 1]) / (F[k] - F[k - 1]))
+
+
+def displacement_at_force(d: np.ndarray, F: np.ndarray, force: float) -> float:
+    """d where the piecewise-linear curve first reaches `force` (nan if it never does)."""
+    b = force_bracket(F, force)
+    if b is None:
+        return float("nan")
+    k, t = b
     return float(d[k - 1] + t * (d[k] - d[k - 1]))
 
 

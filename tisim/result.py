@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .curves import force_bracket
 from .mesh.fingertip import LAYER_NAMES, SOFT_TISSUE
 from .model import Model
 from .scene import Scene, scene_to_dict
@@ -153,11 +154,10 @@ class Fields:
         """(d, u, J) at exactly `force`, linear in the load between the two converged
         increments that bracket it (ValueError if the curve never reaches it)."""
         F = self.force
-        above = np.flatnonzero(F >= force)
-        if len(above) == 0 or above[0] == 0:
+        b = force_bracket(F, force)
+        if b is None:
             raise ValueError(f"force {force:g} N/m is not bracketed by the curve (range {F.min():.4g}..{F.max():.4g})")
-        k = int(above[0])
-        t = (force - F[k - 1]) / (F[k] - F[k - 1])
+        k, t = b
         lerp = lambda a: (1.0 - t) * a[k - 1] + t * a[k]  # noqa: E731
         return float(lerp(self.displacement)), lerp(self.frames_u), lerp(self.frames_J)
 
