@@ -70,6 +70,7 @@ contact:
   friction: 0.0                           # not given in the study: frictionless
   penalty_scale: 10.0                     # chosen: penetration < 1 % of the element size; penalty = scale x (stiffer surface's plane-strain modulus) / element size
   search_interval: 10
+  normals: segment                        # conservative skin-membrane contact (energy to 1e-6 undamped; smoothed: ~15 %), docs/vibration.md
 
 probe: null
 

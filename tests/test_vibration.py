@@ -76,36 +76,26 @@ def _bubble_on_plate():
     return dev, m, DynamicStepper(dev, m, vs.vibration, ts.dt, mass, True), mass
 
 
-@pytest.mark.parametrize("case", ["bare finger on the plate", "cell alone on the plate"])
-def test_undamped_free_vibration_conserves_energy(case, tmp_path):
+@pytest.mark.parametrize("case", ["bare finger on the plate", "cell alone on the plate", "finger on the cell"])
+def test_undamped_free_vibration_conserves_energy(case, tmp_path, preload_dir):
     """Elastic, undamped, bone and plate held: after a small release the total energy
     (kinetic + elastic + gas + contact) stays within 0.5 % of the released energy over 20
     periods. The kinetic energy is m v(n-1/2) v(n+1/2) / 2, the form central differences
-    conserve; a force that is not -dE/dx (or a lagged gas pressure) would show here."""
-    if case == "bare finger on the plate":
-        sh = prepare(
-            load_scene(SCENES / "vibration_bare.yaml", COARSE + ELASTIC + ["vibration.bone.condition=fixed"]),
-            tmp_path,
-            _quiet,
-        )
-        dev, model, stepper, mass = sh.dev, sh.model, sh.start(sh.time_step.dt), sh.mass
-    else:
+    conserve; a force that is not -dE/dx (or a lagged gas pressure) would show here. The
+    finger-on-cell case has the skin-membrane contact with segment normals (the vibration
+    scenes' setting); with the smoothed normals it wanders by ~15 % (docs/vibration.md)."""
+    if case == "cell alone on the plate":
         dev, model, stepper, mass = _bubble_on_plate()
+    else:
+        s = (
+            load_scene(SCENES / "vibration_bare.yaml", COARSE + ELASTIC + ["vibration.bone.condition=fixed"])
+            if case == "bare finger on the plate"
+            else scene(*ELASTIC, "vibration.bone.condition=fixed")
+        )
+        sh = prepare(s, tmp_path if case == "bare finger on the plate" else preload_dir, _quiet)
+        dev, model, stepper, mass = sh.dev, sh.model, sh.start(sh.time_step.dt), sh.mass
     e = _released_energy(dev, model, stepper, mass)
     assert np.max(np.abs(e - 1.0)) < 0.005, f"energy change {np.max(np.abs(e - 1)):.3%} of the released energy"
-
-
-def test_finger_on_cell_energy_fluctuates_by_the_skin_membrane_contact(preload_dir):
-    """Records a limitation, not a target: with the finger pressed on the cell the energy
-    is not conserved to 0.5 %. The skin-membrane contact is node-to-segment with normals
-    interpolated between nodes (so the gap is continuous as a node slides past a vertex);
-    its force is then not exactly -dE/dx, and the energy wanders by up to ~15 % of the (tiny,
-    1.6e-7 J/m) released energy while the elastic and gas parts exchange ~50x as much.
-    The two parametrised cases above, without that contact, conserve it to 1e-4."""
-    sh = prepare(scene(*ELASTIC, "vibration.bone.condition=fixed"), preload_dir, _quiet)
-    e = _released_energy(sh.dev, sh.model, sh.start(sh.time_step.dt), sh.mass)
-    deviation = np.max(np.abs(e - 1.0))
-    assert 0.005 < deviation < 0.3, f"measured {deviation:.3%}; update docs/vibration.md if this changed"
 
 
 def test_bone_resonance_matches_quasi_static_tangent(preload_dir):
@@ -148,6 +138,57 @@ def test_bone_resonance_matches_quasi_static_tangent(preload_dir):
     f_measured = 1.0 / np.mean(np.diff(tc))
     assert len(tc) >= 3
     assert abs(f_measured / f_expected - 1) < 0.05, f"{f_measured:.3f} Hz vs sqrt(k/M) {f_expected:.3f} Hz"
+
+
+def test_gas_spring_pillow_under_a_flat_indenter(tmp_path):
+    """A free cell (no seams, no wall bending) squeezed between the plate and a held flat
+    indenter (probe of radius 1 m) takes the pillow shape: two flat contacts of width w joined
+    by semicircles of diameter h (frictionless contact, uniform tension T = p h / 2). With the
+    mid-line perimeter L = 2 w + pi h and area V = w h + pi h^2 / 4 (so dV = w dh), the force on
+    the indenter is F = p w and, for an inextensible wall and isentropic gas,
+
+        k = -dF/dh = gamma p_abs w^2 / V + pi p / 2,
+
+    the gas spring (gamma p A^2 / V with A = w) plus the rotation of the side walls. The plate
+    shaken at 25 Hz (far below the cell's own modes, ~350 Hz) gives the dynamic stiffness
+    |F| / |u_plate|. Tolerances: F within 0.5 % (measured 0.07 %), k within 2 % (measured
+    0.1 %; left out: wall stretch, membrane inertia (f / f_mode)^2 ~ 0.5 %). With the gas held
+    at constant pressure k would halve; with gamma = 1 it would drop by 14 %."""
+    s = load_scene(
+        SCENES / VIB_SCENE,
+        [
+            "fingertip=null",
+            "probe={radius: 1.0, center_x: 0.0}",
+            "bubbles.0.base=free",
+            "bubbles.0.membrane.bending=false",
+            "mesh.element_size=0.25e-3",
+            "loading.increments=4",
+            "vibration.preload.value=2.5e-3",
+            "vibration.bone.condition=fixed",
+            "vibration.excitation.type=sine",
+            "vibration.excitation.frequency=25",
+            "vibration.excitation.settle_time=0",
+            "vibration.damping.prony=[]",
+            "vibration.damping.rayleigh_alpha=300",  # rings down the ramp transient; ~0 force at 25 Hz
+        ],
+    )
+    sh = prepare(s, tmp_path, _quiet)
+    m, dev = sh.model, sh.dev
+    x = m.node_X + dev.get("node_u")
+    seg = m.seg_nodes
+    L = 2.0 * np.sum(np.linalg.norm(x[seg[:, 1]] - x[seg[:, 0]], axis=1))  # half model
+    y = x[m.bubble_nodes(0), 1]
+    h = y.max() - y.min()
+    p = dev.get("cell_pressure")[0]
+    V = dev.get("cell_area")[0] * m.cell_report_factor[0]
+    w = 0.5 * (L - math.pi * h)
+    k_pillow = s.gas.gamma * (p + s.gas.atmospheric_pressure) * w * w / V + 0.5 * math.pi * p
+    assert abs(sh.preload.force / (p * w) - 1) < 0.005, (sh.preload.force, p * w)
+
+    r = sh.sine(25.0)
+    u_plate = r.plate_acceleration / -((2 * math.pi * 25.0) ** 2)
+    k = abs(r.force / u_plate)
+    assert abs(k / k_pillow - 1) < 0.02, f"dynamic stiffness {k:.5g} N/m^2 vs pillow {k_pillow:.5g} N/m^2"
 
 
 def test_steady_state_amplitude_converges_with_time_step_and_transient(preload_dir):

@@ -53,6 +53,13 @@ def simulate(scene, progress: Progress = None) -> Result:
     return run.result(time.perf_counter() - t0, arch)
 
 
+def held_force(model, diag: np.ndarray) -> float:
+    """Downward force on the loaded body (bone, or probe without a fingertip), full model, N/m."""
+    if model.has_solid:
+        return -diag[D.D_REACT + 2 * D.GROUP_BONE + 1] * model.force_factor
+    return -diag[D.D_PROBE_FY] * model.force_factor
+
+
 class QuasiStaticRun:
     def __init__(self, scene: Scene, model: Model, dev: DeviceArrays, progress: Progress):
         self.scene, self.model, self.dev, self.progress = scene, model, dev, progress
@@ -254,12 +261,7 @@ class QuasiStaticRun:
     def _record(self, d: float, stats: IncrementStats, steps: int) -> None:
         m, s, dev, dg = self.model, self.scene, self.dev, stats.diag
         f = m.force_factor
-        if m.has_solid:
-            force = -dg[D.D_REACT + 2 * D.GROUP_BONE + 1] * f
-        elif s.probe is not None:
-            force = -dg[D.D_PROBE_FY] * f
-        else:
-            force = 0.0
+        force = held_force(m, dg)
         row = {
             "displacement_m": d,
             "force_N_per_m": force,

@@ -221,6 +221,7 @@ class Contact:
     friction: float = _f(0.0, "Coulomb friction coefficient (0 = frictionless)", "", lo=0.0)
     penalty_scale: float = _f(10.0, "penalty = scale * E'_stiffer / element_size", "", lo=0.0, lo_open=True)
     search_interval: int = _f(10, "steps between global contact searches", "", lo=1)
+    normals: Literal["smoothed", "segment"] = "smoothed"  # surface-to-surface normals, kernels/contact.py
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -700,8 +701,10 @@ def check_geometry(scene: Scene) -> None:
 def _check_vibration(scene: Scene) -> None:
     ctx, v = scene.source, scene.vibration
     ex = v.excitation
-    if scene.fingertip is None:
-        _fail(ctx, "loading.type", "vibration needs a fingertip (the bone carries the preload)")
+    if scene.fingertip is None and scene.probe is None:
+        _fail(ctx, "loading.type", "vibration needs a fingertip or a probe to carry the preload")
+    if scene.fingertip is None and v.bone.condition != "fixed":
+        _fail(ctx, "vibration.bone.condition", "expected fixed with a probe (the probe is held)")
     if ex.ramp_cycles > ex.discard_cycles:
         _fail(
             ctx,

@@ -68,6 +68,7 @@ def configure_device(dev: DeviceArrays, m: Model, s) -> float:
         SURF_SEGS=len(m.surf_seg_nodes),
         FINGER_NODES=m.n_finger_nodes,
         SEARCH_INTERVAL=s.contact.search_interval,
+        SEGMENT_NORMALS=int(s.contact.normals == "segment"),
         DAMPING=K.DAMP_ADAPTIVE,
         PROBE=0,
         SELF_EXCLUDE=self_exclusion(s),

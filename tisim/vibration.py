@@ -34,7 +34,7 @@ from .excitation import read_acceleration_csv, series_displacement, sine_displac
 from .kernels import diag as D
 from .mesh.fingertip import LAYER_NAMES, SOFT_TISSUE
 from .model import build_model
-from .quasistatic import QuasiStaticRun
+from .quasistatic import QuasiStaticRun, held_force
 from .result import _json_default, atomic_write_text, save_figure
 from .runtime import init_taichi
 from .scene import ISO_BANDS_HZ, Scene, SceneError, load_scene, scene_to_dict
@@ -198,14 +198,15 @@ class _Sampler:
         r["time_s"].append(t)
         r["plate_displacement_m"].append(plate)
         r["bone_displacement_m"].append(diag[D.D_BONE_U])
-        r["bone_force_N_per_m"].append(-diag[D.D_REACT + 2 * D.GROUP_BONE + 1] * f)
-        r["contact_force_N_per_m"].append(diag[D.D_FINGER_FY] * f)
+        r["bone_force_N_per_m"].append(held_force(m, diag))
+        r["contact_force_N_per_m"].append(diag[D.D_FINGER_FY] * f if m.has_solid else held_force(m, diag))
         r["energy_J_per_m"].append(run.stepper.energy(diag) * f)
         if m.n_cells:
             p = run.dev.get("cell_pressure")
             for c in range(m.n_cells):
                 r[f"pressure_Pa_{c}"].append(p[c])
-        self.strain.append(run.dev.get("elem_J")[run.soft] - 1.0)
+        if run.soft.any():
+            self.strain.append(run.dev.get("elem_J")[: m.n_elems][run.soft] - 1.0)
 
     def arrays(self) -> dict:
         return {k: np.array(v) for k, v in self.rows.items()}
@@ -315,6 +316,7 @@ class Shaker:
 
 def prepare(scene: Scene, outdir: Path | None, say=print) -> Shaker:
     """Model, preload (computed, or read from outdir/preload.npz) and stable step."""
+    outdir = Path(outdir) if outdir is not None else None
     init_taichi(scene.solver.arch, scene.solver.precision, scene.solver.threads)
     model = build_model(scene)
     dev = DeviceArrays(model, scene.solver.precision)

@@ -13,8 +13,12 @@ Normal force for gap g < 0 (penetration p = -g): k = eps * l_s with eps the
 penalty per unit area (Pa/m) and l_s the slave's tributary length; the force
 rises smoothly, f_n = k p^2 / (2 delta) for p < delta and k (p - delta/2)
 beyond, so the contact stiffness has no jump when a node touches (a jump makes
-relaxation chatter). Segment masters use normals interpolated between nodal
-normals, so the gap is continuous as a slave slides past a master vertex.
+relaxation chatter). Segment masters (`contact.normals`): `smoothed` (default) uses
+normals interpolated between nodal normals, so the gap is continuous as a slave slides
+past a master vertex, but the force is then not exactly -dE/dx; `segment` uses the
+segment's own normal and the gap to its line, g = (x - x_a) . n, whose exact gradient
+puts -(1 - xi) f and -xi f on the segment ends (xi unclamped): conservative for a fixed
+candidate, which energy-conserving dynamics needs.
 Friction: an elastic-slip tangential spring of the same stiffness, return-mapped
 onto the Coulomb cone from the state committed at the start of the increment:
 f_t = clamp(f_t,committed - k s, -mu f_n, mu f_n) with s the relative tangential
@@ -225,6 +229,7 @@ def contact_forces(
     probe_active,
     depth_max,
     delta,
+    segment_normals,
     n_finger,
     diag: ti.template(),
 ):
@@ -290,7 +295,12 @@ def contact_forces(
                 xa = _x(node_X, node_u, a)
                 xb = _x(node_X, node_u, b)
                 xi, c = _closest_on_segment(x, xa, xb)
+                w = xi  # share of the force on b
                 nrm = ((1.0 - xi) * node_normal[a] + xi * node_normal[b]).normalized()  # outward (CCW surfaces)
+                if segment_normals != 0:
+                    t = xb - xa
+                    nrm = ti.Vector([t[1], -t[0]]) / t.norm()
+                    w = (x - xa).dot(t) / t.norm_sqr()
                 if surf_seg_body[q] == slave_body[p]:
                     nrm = -nrm  # self contact: from inside the bubble
                 tn = ti.Vector([-nrm[1], nrm[0]])
@@ -303,8 +313,8 @@ def contact_forces(
                     )
                     f = fn * nrm + ft * tn
                     _apply(node_r, n, f, n_finger, diag)
-                    _apply(node_r, a, -(1.0 - xi) * f, n_finger, diag)
-                    _apply(node_r, b, -xi * f, n_finger, diag)
+                    _apply(node_r, a, -(1.0 - w) * f, n_finger, diag)
+                    _apply(node_r, b, -w * f, n_finger, diag)
                     _record(diag, -g, en, fn)
             if ft == 0.0:
                 slave_friction[p, kind] = 0.0

@@ -73,8 +73,9 @@ N_FPARAMS = 16
     I_TABLE_START,
     I_VISCO_TERMS,
     I_VISCO_MODE,
-) = range(21)
-N_IPARAMS = 21
+    I_SEGMENT_NORMALS,
+) = range(22)
+N_IPARAMS = 22
 
 DAMP_NONE, DAMP_ADAPTIVE, DAMP_FIXED = 0, 1, 2
 
@@ -270,6 +271,7 @@ def _forces(
         iparams[I_PROBE],
         fparams[F_DEPTH_MAX],
         fparams[F_CONTACT_SMOOTH],
+        iparams[I_SEGMENT_NORMALS],
         iparams[I_FINGER_NODES],
         diag,
     )
