@@ -259,7 +259,7 @@ class QuasiStaticRun:
 
     # ------------------------------------------------------------------ records
     def _record(self, d: float, stats: IncrementStats, steps: int) -> None:
-        m, s, dev, dg = self.model, self.scene, self.dev, stats.diag
+        m, dev, dg = self.model, self.dev, stats.diag
         f = m.force_factor
         force = held_force(m, dg)
         row = {

@@ -2,10 +2,12 @@
 
     tisim sweep SCENE.yaml --param gas.initial_pressure_ratio=0,0.3,0.7 --param bubbles.0.base=free,seams
 
-Every case writes its own folder (history.csv, fields.npz, summary.json, plot);
+Every case writes its own folder (history.csv, fields.npz, summary.json, plot; a
+vibration scene: spectrum.csv, dynamics.csv, summary.json, transmissibility.png);
 the sweep adds `sweep.csv` (one row per case: its parameters and summary values)
-and overlay plots. Cases run in a pool of spawned worker processes; a worker
-initialises Taichi once and reuses its compiled kernels for the cases it gets.
+and overlay plots (force-displacement and stiffness, or the spectra). Cases run in
+a pool of spawned worker processes; a worker initialises Taichi once and reuses its
+compiled kernels for the cases it gets.
 """
 
 from __future__ import annotations
@@ -43,6 +45,15 @@ SUMMARY_COLUMNS = (
     "wall_time_s",
 )
 CELL_COLUMNS = ("inflated_area_m2", "inflated_pressure_Pa", "final_pressure_Pa")
+# vibration cases: band values (summary.json "band_values"; glove columns need compare_bare)
+VIBRATION_COLUMNS = (
+    "TR_M",
+    "TR_H",
+    "TR_M_glove",
+    "TR_H_glove",
+    "peak_frequency_Hz",
+    "peak_transmissibility",
+)
 
 
 @dataclass(frozen=True)
@@ -71,6 +82,10 @@ class CaseResult(CurveAccess):
     def converged(self) -> bool:
         return bool(self.summary["converged"])
 
+    @property
+    def vibration(self) -> bool:
+        return self.summary.get("mode") == "vibration"
+
 
 @dataclass
 class SweepResult:
@@ -91,6 +106,13 @@ def case_reporter(say: Callable[[str], None]) -> Callable[[int, int, CaseResult]
 
     def report(k: int, n: int, r: CaseResult) -> None:
         s = r.summary
+        if r.vibration:
+            bands = ", ".join(f"{c} = {s['band_values'][c]:.4g}" for c in VIBRATION_COLUMNS if c in s["band_values"])
+            say(
+                f"  [{k}/{n}] {r.case.name}: {bands or 'no band values'}, {s['total_steps']} steps, "
+                f"{s['wall_time_s']:.0f} s" + ("" if r.converged else f", FAILED: {s['failure']}")
+            )
+            return
         say(
             f"  [{k}/{n}] {r.case.name}: F = {s['force_at_max_displacement_N_per_m']:.4g} N/m at "
             f"{s['max_displacement_m'] * 1e3:.3g} mm, stiffness {s['secant_stiffness_N_per_m2']:.4g} N/m^2, "
@@ -186,18 +208,31 @@ def load_complete(case_dir: Path, scene) -> tuple[dict, dict] | None:
     folder; the scene parameters must match exactly."""
     try:
         summary = json.loads((case_dir / "summary.json").read_text())
-        if summary.get("tisim_version") != __version__ or not (case_dir / "fields.npz").is_file():
+        vib = summary.get("mode") == "vibration"
+        table, marker = ("spectrum.csv", "spectrum.csv") if vib else ("history.csv", "fields.npz")
+        if summary.get("tisim_version") != __version__ or not (case_dir / marker).is_file():
             return None
         if json.dumps(summary["scene_parameters"], sort_keys=True) != json.dumps(
             json.loads(json.dumps(scene_to_dict(scene))), sort_keys=True
         ):
             return None
-        with open(case_dir / "history.csv", newline="") as fh:
-            rows = list(csv.reader(fh))
-        history = {c: np.array([float(r[j]) for r in rows[1:]]) for j, c in enumerate(rows[0])}
-        return summary, history
+        return summary, _read_columns(case_dir / table)
     except (OSError, ValueError, KeyError, IndexError):
         return None
+
+
+def _read_columns(path: Path) -> dict:
+    """CSV -> {column: array}; non-numeric columns stay strings."""
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    out = {}
+    for j, c in enumerate(rows[0]):
+        col = [r[j] for r in rows[1:]]
+        try:
+            out[c] = np.array([float(v) for v in col])
+        except ValueError:
+            out[c] = np.array(col)
+    return out
 
 
 def _picklable(scene: SceneSource):
@@ -205,10 +240,30 @@ def _picklable(scene: SceneSource):
 
 
 def _run_case(scene: SceneSource, assignments: list[str], outdir: str):
-    """Worker: run one case, write its folder, return (summary, history)."""
+    """Worker: run one case, write its folder, return (summary, history); for a vibration
+    scene the history is the spectrum (spectrum.csv columns)."""
+    s = load_scene(scene, assignments)
+    if s.loading.type == "vibration":
+        from .solver import NumericalFailure
+        from .vibration import simulate_vibration, spectrum_rows, summary, write
+
+        try:
+            res = simulate_vibration(s, outdir, say=lambda msg: None)
+        except NumericalFailure as exc:  # recorded in sweep.csv; the case folder keeps only its preload
+            return {
+                "mode": "vibration",
+                "converged": False,
+                "failure": str(exc),
+                "band_values": {},
+                "total_steps": 0,
+                "wall_time_s": 0.0,
+            }, {}
+        write(res, outdir)
+        rows = spectrum_rows(res)
+        return summary(res), {k: np.array([r[k] for r in rows]) for k in (rows[0] if rows else {})}
     from .quasistatic import simulate
 
-    result = simulate(load_scene(scene, assignments))
+    result = simulate(s)
     result.write(outdir)
     return result.summary, result.history
 
@@ -229,6 +284,15 @@ def table_rows(results: list[CaseResult]) -> tuple[list[str], list[list]]:
         for k, _ in r.case.params:
             if k not in keys:
                 keys.append(k)
+    if results and results[0].vibration:
+        cols = VIBRATION_COLUMNS + ("total_steps", "wall_time_s")
+        head = ["case"] + keys + list(cols) + ["failure"]
+        rows = []
+        for r in results:
+            p, s = dict(r.case.params), r.summary
+            vals = [s["band_values"].get(c, "") if c in VIBRATION_COLUMNS else s[c] for c in cols]
+            rows.append([r.case.name] + [p.get(k, "") for k in keys] + vals + [s.get("failure", "")])
+        return head, rows
     n_cells = max((len(r.summary["cells"]) for r in results), default=0)
     head = ["case"] + keys + list(SUMMARY_COLUMNS)
     head += [f"{c}_{i}" for i in range(n_cells) for c in CELL_COLUMNS] + ["failure"]
@@ -265,7 +329,11 @@ def _cell(v):
 
 def plot_overlays(sweep_result: SweepResult) -> None:
     """force_displacement.png (every case) and, when the first swept key is numeric,
-    stiffness.png: secant stiffness against it, one line per combination of the others."""
+    stiffness.png: secant stiffness against it, one line per combination of the others.
+    Vibration sweeps: transmissibility.png, one spectrum per case."""
+    if sweep_result.cases and sweep_result.cases[0].vibration:
+        _plot_spectra_overlay(sweep_result)
+        return
     res = [r for r in sweep_result.cases if len(r.displacement)]
     if not res:
         return
@@ -299,3 +367,23 @@ def plot_overlays(sweep_result: SweepResult) -> None:
         ax.legend()
     fig.tight_layout()
     save_figure(fig, sweep_result.outdir / "stiffness.png")
+
+
+def _plot_spectra_overlay(sweep_result: SweepResult) -> None:
+    from .vibration import plot_spectra
+
+    curves = []
+    for r in sweep_result.cases:
+        h = r.history
+        if not r.converged or "frequency_Hz" not in h:
+            continue
+        label = ", ".join(f"{k.split('.')[-1]} = {v}" for k, v in r.case.params)
+        if "transmissibility" in h:
+            val = h["transmissibility"] * np.exp(1j * np.radians(h["phase_deg"]))
+        else:
+            val = h["apparent_mass_kg_per_m"] * np.exp(1j * np.radians(h["force_phase_deg"]))
+        curves.append((label, h["frequency_Hz"], val))
+    if curves:
+        rigid = "transmissibility" in sweep_result.cases[0].history
+        title = f"sweep of {sweep_result.cases[0].summary['scene']}"
+        plot_spectra(curves, sweep_result.outdir / "transmissibility.png", rigid, title)

@@ -385,7 +385,7 @@ def simulate_vibration(scene, outdir=None, say=print) -> VibrationResult:
 def spectrum_rows(res: VibrationResult) -> list[dict]:
     rows = []
     bare = {r.frequency: r for r in res.bare.frequencies} if res.bare else {}
-    rigid = res.scene.vibration.bone.condition == "rigid_body"
+    rigid = _rigid(res)
     for r in res.frequencies:
         row = {
             "frequency_Hz": r.frequency,
@@ -473,6 +473,8 @@ def summary(res: VibrationResult) -> dict:
         "tisim_version": __version__,
         "scene": res.scene.name,
         "mode": "vibration",
+        "converged": True,  # a failed run raises NumericalFailure instead
+        "failure": "",
         "bone": res.scene.vibration.bone.condition,
         "preload": {
             "type": res.scene.vibration.preload.type,
@@ -504,29 +506,35 @@ def write(res: VibrationResult, outdir) -> Path:
     atomic_write_text(outdir / "dynamics.csv", _csv_text(_history_rows(res)))
     atomic_write_text(outdir / "spectrum.csv", _csv_text(spectrum_rows(res)))
     if res.frequencies and len(res.frequencies) > 1:
-        plot_spectra([res] + ([res.bare] if res.bare else []), outdir / "transmissibility.png", res.scene.name)
+        curves = [spectrum_curve(r) for r in [res] + ([res.bare] if res.bare else [])]
+        plot_spectra(curves, outdir / "transmissibility.png", _rigid(res), res.scene.name)
     if res.bare is not None:
         write(res.bare, outdir / "bare")
     atomic_write_text(outdir / "summary.json", json.dumps(summary(res), indent=2, default=_json_default))
     return outdir
 
 
-def plot_spectra(results: list, path, title: str = "", labels: list | None = None) -> None:
-    """Magnitude and phase against frequency (log axis), one line per result."""
+def _rigid(res: VibrationResult) -> bool:
+    return res.scene.vibration.bone.condition == "rigid_body"
+
+
+def spectrum_curve(res: VibrationResult) -> tuple[str, np.ndarray, np.ndarray]:
+    """(label, frequencies Hz, complex transmissibility, or apparent mass F / a_plate kg/m)."""
+    f = np.array([r.frequency for r in res.frequencies])
+    if _rigid(res):
+        return res.scene.name, f, np.array([r.transmissibility for r in res.frequencies])
+    return res.scene.name, f, np.array([r.force / r.plate_acceleration for r in res.frequencies])
+
+
+def plot_spectra(curves: list, path, rigid: bool, title: str = "") -> None:
+    """Magnitude and phase against frequency (log axis), one line per (label, f, value) curve."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, (ax, axp) = plt.subplots(2, 1, figsize=(6.0, 6.0), dpi=120, sharex=True)
-    rigid = results[0].scene.vibration.bone.condition == "rigid_body"
-    for i, res in enumerate(results):
-        f = np.array([r.frequency for r in res.frequencies])
-        if rigid:
-            val = np.array([r.transmissibility for r in res.frequencies])
-        else:
-            val = np.array([r.force / r.plate_acceleration for r in res.frequencies])
-        label = labels[i] if labels else res.scene.name
+    for label, f, val in curves:
         ax.semilogx(f, np.abs(val), "o-", ms=3, label=label)
         axp.semilogx(f, np.degrees(np.angle(val)), "o-", ms=3, label=label)
     ax.set_ylabel("transmissibility |a_bone / a_plate| [-]" if rigid else "apparent mass |F / a_plate| [kg/m]")
