@@ -13,11 +13,14 @@ MODEL_COROTATIONAL = 1  # material_params row: [mu, lambda, 0, 0]
 
 @ti.func
 def inv_cbrt(j):
-    """j^(-1/3) without pow (pow costs ~18 ns on this CPU): Pade [1/1] start about j = 1,
-    then four Newton steps y <- y (4 - j y^3) / 3; round-off exact for 0.3 < j < 3."""
+    """j^(-1/3) without pow (pow costs ~18 ns on this CPU), elementwise for vectors: Pade [1/1]
+    start about j = 1 (within 4 % on 0.3 < j < 3), then two quartic steps of the binomial
+    series y <- y (1 + e/3 + 2e^2/9 + 14e^3/81), e = 1 - j y^3; round-off exact (3e-16) for
+    0.3 < j < 3. Its dependent chain is long: evaluate it on a vector of independent j."""
     y = (2.0 + j) / (1.0 + 2.0 * j)
-    for _ in ti.static(range(4)):
-        y = y * (4.0 - j * y * y * y) * (1.0 / 3.0)
+    for _ in ti.static(range(2)):
+        e = 1.0 - (j * y) * (y * y)
+        y = y * (1.0 + e * (1.0 / 3.0 + e * (2.0 / 9.0 + e * (14.0 / 81.0))))
     return y
 
 
@@ -25,18 +28,25 @@ def inv_cbrt(j):
 def mooney_rivlin_isochoric(F, c10, c01):
     """Isochoric part of the two-term Mooney-Rivlin energy,
     W = c10 (I1bar - 3) + c01 (I2bar - 3), I1bar = J^-2/3 I1, I2bar = J^-4/3 I2,
-    with the invariants of the 3x3 C = diag(F^T F, 1). In plane strain
-    I2 = J^2 + I1 - 1, so dI2/dF = 2 F + 2 J^2 F^-T and P = alpha F + beta cof(F) / J."""
+    with the invariants of the 3x3 C = diag(F^T F, 1). Returns P = dW/dF and W."""
     J = F.determinant()
+    return mooney_rivlin_isochoric_at(F, J, inv_cbrt(J), c10, c01)
+
+
+@ti.func
+def mooney_rivlin_isochoric_at(F, J, jm13, c10, c01):
+    """`mooney_rivlin_isochoric` given J = det F and jm13 = J^(-1/3) (so that callers can
+    evaluate the cube roots of several Gauss points together). In plane strain
+    I2 = J^2 + I1 - 1, so dI2/dF = 2 F + 2 J^2 F^-T and P = alpha F + beta cof(F) / J,
+    with 1 / J = jm13^3 (no division)."""
     I1 = (F * F).sum() + 1.0
     I2 = J * J + I1 - 1.0
-    jm13 = inv_cbrt(J)
     Jm23 = jm13 * jm13
     Jm43 = Jm23 * Jm23
     alpha = 2.0 * (c10 * Jm23 + c01 * Jm43)
     beta = -(2.0 / 3.0) * c10 * Jm23 * I1 + c01 * Jm43 * (2.0 * J * J - (4.0 / 3.0) * I2)
     cof = ti.Matrix([[F[1, 1], -F[1, 0]], [-F[0, 1], F[0, 0]]])
-    P = alpha * F + (beta / J) * cof
+    P = alpha * F + (beta * jm13 * Jm23) * cof
     W = c10 * (Jm23 * I1 - 3.0) + c01 * (Jm43 * I2 - 3.0)
     return P, W
 

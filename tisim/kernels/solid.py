@@ -21,7 +21,13 @@ and S = S_iso + sum_i Q_i, so g_i is the term's modulus relative to the long-ter
 
 import taichi as ti
 
-from .constitutive import MODEL_MOONEY_RIVLIN, corotational, mooney_rivlin_isochoric
+from .constitutive import (
+    MODEL_MOONEY_RIVLIN,
+    corotational,
+    inv_cbrt,
+    mooney_rivlin_isochoric,
+    mooney_rivlin_isochoric_at,
+)
 from .diag import D_BAD_ELEM, D_SE
 
 
@@ -146,21 +152,25 @@ def solid_forces(
         prm = material_params[m]
         f = ti.Matrix.zero(float, 4, 2)
         W = 0.0
-        min_j = 1.0
+        Hs = [_gauss_H(e, g, U, elem_grad) for g in ti.static(range(4))]
+        Fs = [ti.Matrix.identity(float, 2) + Hs[g] for g in ti.static(range(4))]
+        jv = ti.Vector([Fs[g].determinant() for g in ti.static(range(4))])
+        min_j = ti.min(ti.min(jv[0], jv[1]), ti.min(jv[2], jv[3]))
+        # the cube roots of the four Gauss points as one vector: four independent chains
+        # (one after the other they are latency-bound, ~35 ns each)
+        jm13 = inv_cbrt(ti.max(jv, 1e-3)) if model == MODEL_MOONEY_RIVLIN else ti.Vector.one(float, 4)
         for g in ti.static(range(4)):
-            H = _gauss_H(e, g, U, elem_grad)
-            F = ti.Matrix.identity(float, 2) + H
-            jg = F.determinant()
-            min_j = ti.min(min_j, jg)
             P = ti.Matrix.zero(float, 2, 2)
             wg = 0.0
-            if jg > 0.0:
+            if jv[g] > 0.0:
                 if model == MODEL_MOONEY_RIVLIN:
-                    P, wg = mooney_rivlin_isochoric(F, prm[0], prm[1])
+                    P, wg = mooney_rivlin_isochoric_at(Fs[g], jv[g], jm13[g], prm[0], prm[1])
                     if visc_mode != VISCO_OFF:
-                        P += _viscous_stress(e, g, F, P, visc_terms, visc_mode, elem_visc_S, elem_visc_Q, visc_coeff)
+                        P += _viscous_stress(
+                            e, g, Fs[g], P, visc_terms, visc_mode, elem_visc_S, elem_visc_Q, visc_coeff
+                        )
                 else:
-                    P, wg = corotational(H, prm[0], prm[1])
+                    P, wg = corotational(Hs[g], prm[0], prm[1])
             w = elem_weight[e, g]
             W += w * wg
             for a in ti.static(range(4)):

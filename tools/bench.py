@@ -1,0 +1,424 @@
+"""Benchmarks of tisim on this machine: one table on stdout and bench.json.
+
+    python tools/bench.py                      # every section, 3 runs each
+    python tools/bench.py --only step,numpy    # some sections
+    python tools/bench.py --only reproduce --repeat 1
+
+Sections (every figure is the median of --repeat runs, with min and max):
+  step       ns per element-step of the full explicit step (solids + membranes + gas +
+             contact + update: `kernels.step.advance`) at the default mesh of
+             scenes/single_bubble.yaml and at 1/2 and 1/4 of its element size (~4x, ~16x
+             the elements), f64 and f32, 1 and 2 threads, in the mode the solver picks
+             (`serial`: many steps in one kernel call) and, for 2 threads, the parallel
+             mode (one call per step, parallel loops). Each configuration runs in its own
+             process (the thread count is fixed at ti.init).
+  numpy      the same step as vectorised NumPy (tools/numpy_step.py) at the default mesh in
+             a contact state (1 mm pressed), checked to give the kernel's residual, and the
+             speed ratio.
+  compile    Taichi kernel compile time, offline cache cold (empty cache folder) and warm.
+  curve      `tisim run scenes/single_bubble.yaml` (dp0 = 0.3 p_at, 3 mm): wall time and
+             steps, warm cache; one cold-cache start.
+  reproduce  `tisim reproduce` full and `--quick` (-j 2).
+  vibration  `tisim run scenes/vibration_single.yaml` on 3 bands (100, 400, 1000 Hz):
+             steps, step size, wall time per simulated second.
+  dr         dynamic relaxation steps per increment against the element count (single
+             bubble, three element sizes, 10 increments to 3 mm) and the fitted exponent.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENE = ROOT / "scenes" / "single_bubble.yaml"
+SECTIONS = ("step", "numpy", "compile", "curve", "reproduce", "vibration", "dr")
+
+
+def stats(values) -> dict:
+    v = [float(x) for x in values]
+    return {"median": float(np.median(v)), "min": min(v), "max": max(v), "runs": len(v)}
+
+
+def fmt(s: dict, unit: str = "", scale: float = 1.0, digits: int = 4) -> str:
+    return (
+        f"{s['median'] * scale:.{digits}g} {unit} [{s['min'] * scale:.{digits}g}-{s['max'] * scale:.{digits}g}]".strip()
+    )
+
+
+def _python(args: list[str], env=None, cwd=ROOT) -> tuple[float, subprocess.CompletedProcess]:
+    t0 = time.perf_counter()
+    p = subprocess.run([sys.executable, *args], cwd=cwd, env=env, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        raise SystemExit(f"{' '.join(args)} failed ({p.returncode}):\n{p.stderr[-2000:]}")
+    return wall, p
+
+
+def _worker(kind: str, *extra) -> dict:
+    _, p = _python([str(Path(__file__).resolve()), "--worker", kind, *map(str, extra)])
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+# ---------------------------------------------------------------------------------- workers
+
+
+def _setup(element_size: float, precision: str, threads: int, overrides=()):
+    from tisim.device import DeviceArrays
+    from tisim.model import build_model
+    from tisim.runtime import init_taichi
+    from tisim.scene import load_scene
+    from tisim.solver import Relaxation, configure_device
+
+    init_taichi("cpu", precision, threads)
+    scene = load_scene(SCENE, [f"mesh.element_size={element_size}", f"solver.precision={precision}", *overrides])
+    model = build_model(scene)
+    dev = DeviceArrays(model, precision)
+    relax = Relaxation(model, dev, scene.solver, configure_device(dev, model, scene))
+    return scene, model, dev, relax
+
+
+def _time_steps(dev, serial: bool, n: int, repeat: int) -> list[float]:
+    import taichi as ti
+
+    from tisim.kernels import step as K
+
+    def run(k):
+        if serial:
+            dev.call(K.advance, n_steps=k, serial=True)
+        else:
+            for _ in range(k):
+                dev.call(K.advance, n_steps=1, serial=False)
+        ti.sync()
+
+    run(3)
+    out = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        run(n)
+        out.append((time.perf_counter() - t0) / n)
+    return out
+
+
+def worker_step(precision: str, threads: int, repeat: int) -> dict:
+    """Step cost at three mesh sizes (reference state, relaxation masses, contact search on)."""
+    h0 = _default_element_size()
+    rows = []
+    for h in (h0, h0 / 2, h0 / 4):
+        scene, model, dev, relax = _setup(h, precision, threads)
+        relax.reset_motion()
+        relax.update_masses()
+        modes = [relax.serial] + ([False] if threads > 1 and relax.serial else [])
+        for serial in modes:
+            n = max(20, int(2e7 / (model.n_elems * 200)))  # ~0.2-1 s per run
+            t = _time_steps(dev, serial, n, repeat)
+            rows.append(
+                {
+                    "elements": model.n_elems,
+                    "nodes": model.n_nodes,
+                    "precision": precision,
+                    "threads": threads,
+                    "mode": "serial" if serial else "parallel",
+                    "solver_mode": serial == relax.serial,
+                    "us_per_step": stats([x * 1e6 for x in t]),
+                    "ns_per_element_step": stats([x / model.n_elems * 1e9 for x in t]),
+                }
+            )
+    return {"rows": rows}
+
+
+def worker_numpy(repeat: int) -> dict:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from numpy_step import NumpyStep
+
+    from tisim.kernels import diag as D
+    from tisim.quasistatic import QuasiStaticRun
+    from tisim.solver import evaluate
+
+    h0 = _default_element_size()
+    scene, model, dev, relax = _setup(h0, "f64", 1, ["loading.max_displacement=1.0e-3", "loading.increments=4"])
+    run = QuasiStaticRun(scene, model, dev, None)
+    run.execute()
+    relax = run.relax
+    relax.reset_motion()
+    relax.update_masses()
+    # a perturbed state, so that the residual is of the size of the element forces (at the
+    # converged state it is the tiny equilibrium error, and relative differences mean nothing)
+    u = (
+        dev.get("node_u")
+        + np.random.default_rng(1).normal(scale=1e-3 * h0, size=(model.n_nodes, 2)) * ~model.node_fixed
+    )
+    dev.put("node_u", u)
+    diag = evaluate(dev)
+    r_ti = dev.get("node_r")
+    fp = dev.fparams
+    from tisim.kernels import step as K
+
+    ref = NumpyStep(model, fp[K.F_CONTACT_SMOOTH], fp[K.F_DEPTH_MAX], fp[K.F_SEARCH_R], fp[K.F_P_AT], fp[K.F_GAMMA])
+    groups = dev.get("group_params")
+    cand = dev.get("slave_candidate").astype(np.int64)
+    r_np, e_np = ref.forces(u, groups, model.penalty, cand)
+    free = ~model.node_fixed
+    err = float(np.max(np.abs((r_np - r_ti)[free])) / np.max(np.abs(r_ti[free])))
+    e_ti = diag[D.D_SE]
+    # time: the kernel step (solver mode) against the NumPy step from the same state
+    t_ti = _time_steps(dev, relax.serial, 500, repeat)
+    inv_mass = dev.get("node_inv_mass")
+    v = np.zeros_like(u)
+    r_prev = np.zeros_like(u)
+    ref.search(model.node_X + u)
+    t_np = []
+    n = 20
+    for _ in range(repeat):
+        uu, vv, rp = u.copy(), v.copy(), r_prev.copy()
+        t0 = time.perf_counter()
+        for _ in range(n):
+            uu, vv, rp = ref.step(uu, vv, rp, inv_mass, groups, model.penalty)
+        t_np.append((time.perf_counter() - t0) / n)
+    return {
+        "elements": model.n_elems,
+        "residual_max_relative_difference": err,
+        "strain_energy_relative_difference": float(abs(e_np - e_ti) / abs(e_ti)),
+        "taichi_us_per_step": stats([x * 1e6 for x in t_ti]),
+        "numpy_us_per_step": stats([x * 1e6 for x in t_np]),
+        "speedup": stats([a / b for a, b in zip(sorted(t_np), sorted(t_ti))]),
+    }
+
+
+def worker_compile() -> dict:
+    """Seconds of the first call of each solver kernel beyond a second call."""
+    import taichi as ti
+
+    from tisim.kernels import step as K
+
+    t_import = time.perf_counter()
+    scene, model, dev, relax = _setup(_default_element_size() * 4, "f64", 2)
+    setup = time.perf_counter() - t_import
+    out = {"setup_s": setup}
+    for name, call in (
+        ("advance_serial", lambda: dev.call(K.advance, n_steps=1, serial=True)),
+        ("advance_parallel", lambda: dev.call(K.advance, n_steps=1, serial=False)),
+        ("stiffness_bound", lambda: dev.call(K.stiffness_bound)),
+    ):
+        t0 = time.perf_counter()
+        call()
+        ti.sync()
+        first = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        call()
+        ti.sync()
+        out[name] = first - (time.perf_counter() - t0)
+    out["total_s"] = sum(v for k, v in out.items() if k != "setup_s")
+    return out
+
+
+def _default_element_size() -> float:
+    from tisim.scene import load_scene
+
+    return load_scene(SCENE).mesh.element_size
+
+
+# ---------------------------------------------------------------------------------- sections
+
+
+def section_step(repeat: int) -> dict:
+    rows = []
+    for precision in ("f64", "f32"):
+        for threads in (1, 2):
+            rows += _worker("step", precision, threads, repeat)["rows"]
+    return {"rows": rows}
+
+
+def section_compile(repeat: int) -> dict:
+    cold, warm = [], []
+    for _ in range(repeat):
+        with tempfile.TemporaryDirectory() as cache:
+            env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache)
+            _, p = _python([str(Path(__file__).resolve()), "--worker", "compile"], env=env)
+            cold.append(json.loads(p.stdout.strip().splitlines()[-1])["total_s"])
+        warm.append(_worker("compile")["total_s"])
+    return {"cold_s": stats(cold), "warm_s": stats(warm)}
+
+
+def _tisim_run(scene: Path, overrides=(), env=None) -> tuple[float, dict]:
+    with tempfile.TemporaryDirectory() as out:
+        sets = [a for o in overrides for a in ("--set", o)]
+        wall, _ = _python(["-m", "tisim", "run", str(scene), "-o", out, "--quiet", *sets], env=env)
+        summary = json.loads((Path(out) / "summary.json").read_text())
+        return wall, summary
+
+
+def section_curve(repeat: int, warm_compile: float | None) -> dict:
+    runs = [_tisim_run(SCENE) for _ in range(repeat)]
+    with tempfile.TemporaryDirectory() as cache:
+        cold_wall, cold = _tisim_run(SCENE, env=dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache))
+    walls = [w for w, _ in runs]
+    inner = [s["wall_time_s"] for _, s in runs]
+    out = {
+        "process_wall_s": stats(walls),
+        "run_wall_s": stats(inner),  # simulate(): model, kernels (cache load) and relaxation
+        "steps": runs[0][1]["total_steps"],
+        "force_at_3mm_N_per_m": runs[0][1]["force_at_max_displacement_N_per_m"],
+        "cold_cache_process_wall_s": cold_wall,
+        "cold_cache_run_wall_s": cold["wall_time_s"],
+    }
+    if warm_compile is not None:
+        out["run_wall_minus_kernel_load_s"] = stats([w - warm_compile for w in inner])
+    return out
+
+
+def section_reproduce(repeat: int) -> dict:
+    out = {}
+    for label, extra in (("quick", ["--quick"]), ("full", [])):
+        walls = []
+        for _ in range(repeat):
+            with tempfile.TemporaryDirectory() as d:
+                w, _ = _python(["-m", "tisim", "reproduce", "-o", d, "-j", "2", *extra])
+                walls.append(w)
+        out[label + "_wall_s"] = stats(walls)
+    return out
+
+
+def section_vibration(repeat: int) -> dict:
+    sets = ["vibration.excitation.frequencies=[100,400,1000]"]
+    runs = [_tisim_run(ROOT / "scenes" / "vibration_single.yaml", sets) for _ in range(repeat)]
+    s = runs[0][1]
+    return {
+        "bands_Hz": [100, 400, 1000],
+        "process_wall_s": stats([w for w, _ in runs]),
+        "dt_s": s["time_step"]["dt"],
+        "total_steps": s["total_steps"],
+        "simulated_time_s": s["simulated_time_s"],
+        "wall_per_simulated_second": stats([x["wall_time_per_simulated_second"] for _, x in runs]),
+    }
+
+
+def section_dr(repeat: int) -> dict:
+    h0 = _default_element_size()
+    rows = []
+    for h in (2 * h0, h0, h0 / 2):
+        _, s = _tisim_run(SCENE, [f"mesh.element_size={h}", "loading.increments=10"])
+        loading = s["total_steps"] - s["inflation_steps"]
+        rows.append(
+            {
+                "element_size_m": h,
+                "elements": s["mesh"]["elements"],
+                "loading_steps": loading,
+                "steps_per_increment": loading / 10,
+            }
+        )
+    n = np.log([r["elements"] for r in rows])
+    k = np.log([r["steps_per_increment"] for r in rows])
+    slope = float(np.polyfit(n, k, 1)[0])
+    return {"rows": rows, "exponent": slope, "note": "one run per size (deterministic step counts)"}
+
+
+def table(res: dict) -> str:
+    lines = []
+    if "step" in res:
+        lines.append("full explicit step (ns per element-step, median [min-max])")
+        for r in res["step"]["rows"]:
+            lines.append(
+                f"  {r['elements']:6d} el  {r['precision']}  {r['threads']} thr  {r['mode']:8s}"
+                f"{'' if r['solver_mode'] else ' (forced)':9s} {fmt(r['ns_per_element_step'], 'ns')}"
+            )
+    if "numpy" in res:
+        r = res["numpy"]
+        lines.append(
+            f"NumPy reference at {r['elements']} el: {fmt(r['numpy_us_per_step'], 'us')} per step; Taichi "
+            f"{fmt(r['taichi_us_per_step'], 'us')}; speed-up {fmt(r['speedup'], 'x', digits=3)}; residual "
+            f"difference {r['residual_max_relative_difference']:.2g} (relative to max |r|)"
+        )
+    if "compile" in res:
+        r = res["compile"]
+        lines.append(
+            f"kernel compile: cold cache {fmt(r['cold_s'], 's', digits=3)}, warm {fmt(r['warm_s'], 's', digits=3)}"
+        )
+    if "curve" in res:
+        r = res["curve"]
+        lines.append(
+            f"single-bubble curve to 3 mm: {fmt(r['process_wall_s'], 's', digits=3)} process wall, "
+            f"{fmt(r['run_wall_s'], 's', digits=3)} in simulate(), {r['steps']} steps; cold cache "
+            f"{r['cold_cache_process_wall_s']:.3g} s process wall"
+            + (
+                f"; without kernel load {fmt(r['run_wall_minus_kernel_load_s'], 's', digits=3)}"
+                if "run_wall_minus_kernel_load_s" in r
+                else ""
+            )
+        )
+    if "reproduce" in res:
+        r = res["reproduce"]
+        lines.append(
+            f"tisim reproduce -j 2: full {fmt(r['full_wall_s'], 's', digits=3)}, "
+            f"--quick {fmt(r['quick_wall_s'], 's', digits=3)}"
+        )
+    if "vibration" in res:
+        r = res["vibration"]
+        lines.append(
+            f"vibration_single, bands {r['bands_Hz']} Hz: {fmt(r['process_wall_s'], 's', digits=3)}, "
+            f"dt {r['dt_s']:.3g} s, "
+            f"{r['total_steps']} steps, {fmt(r['wall_per_simulated_second'], 's', digits=3)} per simulated second"
+        )
+    if "dr" in res:
+        r = res["dr"]
+        pts = ", ".join(f"{x['elements']} el: {x['steps_per_increment']:.0f}" for x in r["rows"])
+        lines.append(f"DR steps per increment: {pts}; exponent {r['exponent']:.3f}")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--only", default=",".join(SECTIONS), help="comma-separated sections: " + ", ".join(SECTIONS))
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("-o", "--output", default="bench.json")
+    ap.add_argument("--worker", nargs="+", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.worker:
+        kind, *rest = args.worker
+        if kind == "step":
+            out = worker_step(rest[0], int(rest[1]), int(rest[2]))
+        elif kind == "numpy":
+            out = worker_numpy(int(rest[0]))
+        else:
+            out = worker_compile()
+        print(json.dumps(out))
+        return 0
+    only = [s.strip() for s in args.only.split(",") if s.strip()]
+    bad = [s for s in only if s not in SECTIONS]
+    if bad:
+        ap.error(f"--only: unknown section(s) {', '.join(bad)}; expected some of {', '.join(SECTIONS)}")
+    res: dict = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]}, "repeat": args.repeat}
+    for name in only:
+        t0 = time.perf_counter()
+        if name == "step":
+            res[name] = section_step(args.repeat)
+        elif name == "numpy":
+            res[name] = _worker("numpy", args.repeat)
+        elif name == "compile":
+            res[name] = section_compile(args.repeat)
+        elif name == "curve":
+            warm = res["compile"]["warm_s"]["median"] if "compile" in res else None
+            res[name] = section_curve(args.repeat, warm)
+        elif name == "reproduce":
+            res[name] = section_reproduce(args.repeat)
+        elif name == "vibration":
+            res[name] = section_vibration(args.repeat)
+        else:
+            res[name] = section_dr(args.repeat)
+        res[name]["section_wall_s"] = time.perf_counter() - t0
+        print(table({name: res[name]}), flush=True)
+    Path(args.output).write_text(json.dumps(res, indent=2) + "\n")
+    print(f"-> {args.output}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
