@@ -143,6 +143,7 @@ def solid_forces(
     elem_visc_Q: ti.template(),
     visc_coeff: ti.template(),
 ):
+    energy = 0.0  # local sum (a reduction), written to diag once
     for e in range(n_elem):
         U = _element_displacements(e, node_u, elem_nodes)
         if beta > 0.0:
@@ -190,9 +191,10 @@ def solid_forces(
         min_j = ti.min(min_j, jbar)
         if min_j <= 0.0:
             diag[D_BAD_ELEM] = e + 1
-        diag[D_SE] += W
+        energy += W
         for a in ti.static(range(4)):
             slot_force[4 * e + a] = -ti.Vector([f[a, 0], f[a, 1]])
+    diag[D_SE] += energy
 
 
 @ti.func

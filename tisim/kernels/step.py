@@ -299,14 +299,18 @@ def _update(
         # omega^2 = -sum (dr . v) / (dt sum m v^2); the motion left late in an increment is the
         # slowest mode, so c = 2 omega damps it critically (Underwood's idea, without dividing
         # by small per-dof velocities)
+        rq_num = 0.0  # local sums (reductions), written to diag once
+        rq_den = 0.0
         for i in range(n_node):
             im = node_inv_mass[i]
             dr = node_r[i] - node_r_prev[i]
             v = node_v[i]
             for k in ti.static(range(2)):
                 if im[k] > 0.0:
-                    diag[D.D_RQ_NUM] += -dr[k] * v[k] / dt
-                    diag[D.D_RQ_DEN] += v[k] * v[k] / im[k]
+                    rq_num += -dr[k] * v[k] / dt
+                    rq_den += v[k] * v[k] / im[k]
+        diag[D.D_RQ_NUM] = rq_num
+        diag[D.D_RQ_DEN] = rq_den
     c = fparams[F_DAMP_FIXED]
     if mode == DAMP_ADAPTIVE:
         # The estimates are noisy (contact on/off; round-off, whose share grows like 1/|v| as the
@@ -349,8 +353,12 @@ def _update(
             )
             diag[D.D_BONE_V] = bone_v
             diag[D.D_BONE_U] += dt * bone_v
+    cd = c * dt
+    res2 = 0.0
+    ke = 0.0
+    ke_mid = 0.0
+    ref2 = 0.0
     for i in range(n_node):
-        cd = diag[D.D_DAMP] * dt
         im = node_inv_mass[i]
         r = node_r[i]
         v = node_v[i]
@@ -359,9 +367,9 @@ def _update(
             if im[k] > 0.0:
                 v_old = v[k]
                 v[k] = ((2.0 - cd) * v[k] + 2.0 * start * dt * r[k] * im[k]) / (2.0 + cd)
-                diag[D.D_RES2] += r[k] * r[k]
-                diag[D.D_KE] += 0.5 * v[k] * v[k] / im[k]
-                diag[D.D_KE_MID] += 0.5 * v_old * v[k] / im[k]
+                res2 += r[k] * r[k]
+                ke += 0.5 * v[k] * v[k] / im[k]
+                ke_mid += 0.5 * v_old * v[k] / im[k]
             else:
                 v[k] = 0.0  # held, or moving with the plate (seams) or the rigid bone, vertically
                 if k == 1 and grp == D.GROUP_SUPPORT:
@@ -369,7 +377,7 @@ def _update(
                 if k == 1 and grp == D.GROUP_BONE:
                     v[k] = bone_v
                 diag[D.D_REACT + 2 * grp + k] += -r[k]
-                diag[D.D_REF2] += r[k] * r[k]
+                ref2 += r[k] * r[k]
         u = node_u[i] + dt * v
         if not (ti.math.isinf(u).any() or ti.math.isnan(u).any() or ti.math.isnan(r).any()):
             node_v[i] = v
@@ -377,6 +385,10 @@ def _update(
         else:
             diag[D.D_NONFINITE] = i + 1
         node_r_prev[i] = r
+    diag[D.D_RES2] += res2
+    diag[D.D_KE] += ke
+    diag[D.D_KE_MID] += ke_mid
+    diag[D.D_REF2] += ref2
     diag[D.D_STEPS] += 1.0
 
 
