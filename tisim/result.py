@@ -99,8 +99,9 @@ class Result(CurveAccess):
         )
 
     def write(self, outdir) -> Path:
-        """Write history.csv, fields.npz, summary.json (last: its presence marks a complete
-        output) and the force-displacement PNG into `outdir`."""
+        """Write history.csv, fields.npz, paraview/ (fields.pvd + one .vtu per increment),
+        summary.json (last: its presence marks a complete output) and the force-displacement
+        PNG into `outdir`."""
         out = Path(outdir)
         out.mkdir(parents=True, exist_ok=True)
         buf = io.StringIO()
@@ -110,6 +111,10 @@ class Result(CurveAccess):
             w.writerow([_fmt(self.history[c][k]) for c in self.columns])
         atomic_write_text(out / "history.csv", buf.getvalue())
         self.fields().save(out / "fields.npz")
+        if len(self.displacement):
+            from .paraview import write_result
+
+            write_result(self, out / "paraview")
         atomic_write_text(out / "summary.json", json.dumps(self.summary, indent=2, default=_json_default) + "\n")
         if len(self.displacement):
             plot_force_displacement([self], out / "force_displacement.png", title=self.scene.name)

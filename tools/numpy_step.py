@@ -20,6 +20,7 @@ import numpy as np
 
 from tisim.kernels.contact import FLAG_MEMBRANE, FLAG_PLATE, FLAG_SKIN, FLAG_WALL
 from tisim.kernels.membrane import GAS_ISENTROPIC, MIRROR_FIRST, MIRROR_LAST
+from tisim.stress import corotational_P, mooney_rivlin_P
 
 
 class NumpyStep:
@@ -52,44 +53,11 @@ class NumpyStep:
         U = u[en] - u[en[:, :1]]  # (E, 4, 2)
         H = np.einsum("eai,egaj->egij", U, m.elem_grad)  # (E, 4, 2, 2)
         F = H + np.eye(2)
-        J = F[..., 0, 0] * F[..., 1, 1] - F[..., 0, 1] * F[..., 1, 0]
         P = np.empty_like(F)
-        W = np.empty(J.shape)
-        # Mooney-Rivlin isochoric
-        mr = self.mr
-        Fm, Jm = F[mr], J[mr]
-        c10, c01 = self.c10[mr, None], self.c01[mr, None]
-        I1 = np.einsum("egij,egij->eg", Fm, Fm) + 1.0
-        I2 = Jm * Jm + I1 - 1.0
-        jm23 = np.cbrt(Jm) ** -2
-        jm43 = jm23 * jm23
-        alpha = 2.0 * (c10 * jm23 + c01 * jm43)
-        beta = -(2.0 / 3.0) * c10 * jm23 * I1 + c01 * jm43 * (2.0 * Jm * Jm - (4.0 / 3.0) * I2)
-        cof = np.stack(
-            [np.stack([Fm[..., 1, 1], -Fm[..., 1, 0]], -1), np.stack([-Fm[..., 0, 1], Fm[..., 0, 0]], -1)], -2
-        )
-        P[mr] = alpha[..., None, None] * Fm + (beta / Jm)[..., None, None] * cof
-        W[mr] = c10 * (jm23 * I1 - 3.0) + c01 * (jm43 * I2 - 3.0)
-        # corotational
-        co = ~mr
-        Hc = H[co]
-        mu, lam = self.mu[co, None], self.lam[co, None]
-        a = Hc[..., 0, 0] + Hc[..., 1, 1]
-        b = Hc[..., 1, 0] - Hc[..., 0, 1]
-        nn = np.sqrt((2.0 + a) ** 2 + b * b)
-        nm2 = (4.0 * a + a * a + b * b) / (nn + 2.0)
-        c, s = (2.0 + a) / nn, b / nn
-        omc = (nm2 - a) / nn
-        D = np.stack(
-            [
-                np.stack([omc + Hc[..., 0, 0], s + Hc[..., 0, 1]], -1),
-                np.stack([Hc[..., 1, 0] - s, omc + Hc[..., 1, 1]], -1),
-            ],
-            -2,
-        )
-        R = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
-        P[co] = 2.0 * mu[..., None, None] * D + (lam * nm2)[..., None, None] * R
-        W[co] = mu * np.einsum("egij,egij->eg", D, D) + 0.5 * lam * nm2 * nm2
+        W = np.empty(F.shape[:2])
+        mr, co = self.mr, ~self.mr
+        P[mr], W[mr] = mooney_rivlin_P(F[mr], self.c10[mr, None], self.c01[mr, None])
+        P[co], W[co], _ = corotational_P(H[co], self.mu[co, None], self.lam[co, None])
         f = np.einsum("eg,egij,egaj->eai", m.elem_weight, P, m.elem_grad)
         energy = float(np.sum(m.elem_weight * W))
         # mean dilatation
