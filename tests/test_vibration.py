@@ -209,7 +209,8 @@ def test_steady_state_amplitude_converges_with_time_step_and_transient(preload_d
 
 
 def test_restart_reuses_the_preload_state_file(tmp_path):
-    """The second run finds preload.npz, does not relax again, and gives the same spectrum."""
+    """The second run finds preload.npz, does not relax again, and gives the same spectrum;
+    the written folder holds the ParaView series of the last cycle."""
     s = scene(
         "vibration.excitation.frequency=800", "vibration.excitation.fit_cycles=2", "vibration.excitation.settle_time=0"
     )
@@ -222,3 +223,12 @@ def test_restart_reuses_the_preload_state_file(tmp_path):
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["spectrum"][0]["frequency_Hz"] == 800.0
     assert (tmp_path / "spectrum.csv").exists() and (tmp_path / "dynamics.csv").exists()
+    # ParaView series of the last cycle: samples_per_cycle + 1 frames with velocities
+    import meshio
+
+    pvd = tmp_path / "paraview" / "800Hz" / "fields.pvd"
+    frames = sorted(pvd.parent.glob("fields_*.vtu"))
+    assert pvd.exists() and len(frames) == s.vibration.excitation.samples_per_cycle + 1
+    last = meshio.read(frames[-1])
+    assert last.point_data["velocity_m_per_s"].shape == (first.model.n_nodes, 3)
+    assert last.field_data["time_s"][0] == pytest.approx(first.frequencies[0].history["time_s"][-1])

@@ -1,10 +1,11 @@
 """ParaView output: a `.pvd` time series of `.vtu` files (written with meshio).
 
 One `.vtu` per converged increment of a quasi-static run (the pvd "time" is the bone or
-probe displacement in m), holding the deformed mesh (points at the current positions,
-z = 0) with
+probe displacement in m), or per output sample over the last cycle of each frequency of a
+vibration run (paraview/<f>Hz/, time in s), holding the deformed mesh (points at the
+current positions, z = 0) with
 
-  point data  displacement_m (3 components, z = 0)
+  point data  displacement_m (3 components, z = 0); velocity_m_per_s in vibration runs
   cell data   quads (solid elements) and lines (membrane segments) in two blocks; a field
               that does not apply to a block is NaN there:
               volumetric_strain (Jbar - 1), von_mises_Pa, hydrostatic_pressure_Pa
@@ -12,7 +13,8 @@ z = 0) with
               layer (LAYER_NAMES index; -1 on membranes), bubble (index; -1 on solids),
               membrane_tension_N_per_m, membrane_stretch
   field data  gas_pressure_Pa (gauge, per cell), displacement_m, force_N_per_m (the
-              full section's, as in history.csv)
+              full section's, as in history.csv); vibration: time_s, plate and bone
+              displacement_m
 
 A half model is written as modelled (not mirrored): in ParaView, Reflect about x = 0.
 Every file is written under a temporary name and renamed; the .pvd comes last.
@@ -40,8 +42,8 @@ def _cell_blocks(model) -> list:
     return blocks
 
 
-def frame_mesh(model, u: np.ndarray, field_data: dict | None = None):
-    """meshio.Mesh of one state: node displacements u (N, 2)."""
+def frame_mesh(model, u: np.ndarray, field_data: dict | None = None, v: np.ndarray | None = None):
+    """meshio.Mesh of one state: node displacements u (N, 2) and, in dynamics, velocities v."""
     import meshio
 
     E, S = model.n_elems, len(model.seg_nodes)
@@ -71,7 +73,8 @@ def frame_mesh(model, u: np.ndarray, field_data: dict | None = None):
     return meshio.Mesh(
         points,
         _cell_blocks(model),
-        point_data={"displacement_m": disp},
+        point_data={"displacement_m": disp}
+        | ({"velocity_m_per_s": np.column_stack([v, np.zeros(len(v))])} if v is not None else {}),
         cell_data=cell_data,
         field_data={k: np.atleast_1d(np.asarray(v, float)) for k, v in (field_data or {}).items()},
     )
@@ -94,7 +97,9 @@ def _add_field_data(path: Path, field_data: dict) -> None:
     path.write_text(text.replace(tag, f"{tag}\n<FieldData>\n{arrays}</FieldData>", 1))
 
 
-def write_series(model, frames_u: np.ndarray, times: np.ndarray, field_data: list[dict], folder) -> Path:
+def write_series(
+    model, frames_u: np.ndarray, times: np.ndarray, field_data: list[dict], folder, velocities=None
+) -> Path:
     """Write folder/fields_KKKK.vtu per frame and folder/fields.pvd; returns the pvd path."""
     import meshio
 
@@ -104,7 +109,8 @@ def write_series(model, frames_u: np.ndarray, times: np.ndarray, field_data: lis
     for k, u in enumerate(frames_u):
         name = f"fields_{k:04d}.vtu"
         tmp = folder / f".{name}.tmp{os.getpid()}.vtu"
-        meshio.write(tmp, frame_mesh(model, u, {}), file_format="vtu", binary=True)
+        v = velocities[k] if velocities is not None else None
+        meshio.write(tmp, frame_mesh(model, u, None, v), file_format="vtu", binary=True)
         _add_field_data(tmp, field_data[k])
         os.replace(tmp, folder / name)
         entries.append((float(times[k]), name))

@@ -80,6 +80,7 @@ class FrequencyResult:
     strain_layer: str  # layer of that element
     settle_change: float  # relative amplitude change, first vs second half of the fit
     history: dict = field(repr=False, default_factory=dict)
+    frames: list = field(repr=False, default_factory=list)  # (t, u, v) over the last cycle
 
     @property
     def transmissibility(self) -> complex:
@@ -97,6 +98,7 @@ class VibrationResult:
     mass_total: float  # kg/m, full model, bone body excluded
     series: dict | None = None  # time-series excitation: histories and band ratios
     bare: "VibrationResult | None" = None
+    model: object = field(default=None, repr=False)  # the Model (mesh for the ParaView series)
 
 
 # ---------------------------------------------------------------------------------------- preload
@@ -190,9 +192,13 @@ class _Sampler:
         for c in range(run.model.n_cells):
             self.rows[f"pressure_Pa_{c}"] = []
         self.strain: list[np.ndarray] = []
+        self.frames: list[tuple] = []  # (t, u, v) of the last cycle, for the ParaView series
+        self.keep_from = math.inf  # time from which node states are kept
 
     def take(self, t: float, diag: np.ndarray, plate: float) -> None:
         run, m = self.run, self.run.model
+        if t >= self.keep_from:
+            self.frames.append((t, run.dev.get("node_u"), run.dev.get("node_v")))
         f = m.force_factor
         r = self.rows
         r["time_s"].append(t)
@@ -235,10 +241,12 @@ class Shaker:
         self.stepper = DynamicStepper(self.dev, self.model, self.vib, dt, self.mass, self.serial)
         return self.stepper
 
-    def run_table(self, x_plate: np.ndarray, n_sub: int, dt: float) -> _Sampler:
-        """Advance through the plate table, sampling every n_sub steps."""
+    def run_table(self, x_plate: np.ndarray, n_sub: int, dt: float, keep_from: float = math.inf) -> _Sampler:
+        """Advance through the plate table, sampling every n_sub steps; node displacements and
+        velocities are kept from time `keep_from` on."""
         stepper = self.start(dt)
         sampler = _Sampler(self)
+        sampler.keep_from = keep_from - 0.25 * n_sub * dt  # round-off in the sample times
         diag = self.dev.get("diag")
         sampler.take(0.0, diag, x_plate[0])
         n = len(x_plate) - 1
@@ -258,7 +266,7 @@ class Shaker:
         n = cycles * ex.samples_per_cycle * n_sub
         t = np.arange(n + 1) * dt
         x = sine_displacement(t, frequency, ex.amplitude, ex.ramp_cycles)
-        s = self.run_table(x, n_sub, dt)
+        s = self.run_table(x, n_sub, dt, keep_from=(cycles - 1) / frequency)
         h = s.arrays()
         fit = slice(skip * ex.samples_per_cycle, None)
         tt = h["time_s"][fit]
@@ -290,6 +298,7 @@ class Shaker:
             LAYER_NAMES[self.model.elem_layer[elem]] if elem >= 0 else "",
             settled(tt, check, frequency, ex.fit_cycles),
             h,
+            s.frames,
         )
 
     def series(self, scene_dir: Path) -> dict:
@@ -366,6 +375,7 @@ def simulate_vibration(scene, outdir=None, say=print) -> VibrationResult:
         shaker.total_steps + preload.steps,
         float(lumped_masses(model).sum() * model.force_factor),
         series,
+        model=model,
     )
     if scene.vibration.compare_bare and scene.bubbles:
         bare_scene = dataclasses.replace(
@@ -508,6 +518,8 @@ def write(res: VibrationResult, outdir) -> Path:
     if res.frequencies and len(res.frequencies) > 1:
         curves = [spectrum_curve(r) for r in [res] + ([res.bare] if res.bare else [])]
         plot_spectra(curves, outdir / "transmissibility.png", _rigid(res), res.scene.name)
+    for r in res.frequencies:
+        _write_paraview(res, r, outdir / "paraview" / f"{r.frequency:g}Hz")
     if res.bare is not None:
         write(res.bare, outdir / "bare")
     atomic_write_text(outdir / "summary.json", json.dumps(summary(res), indent=2, default=_json_default))
@@ -524,6 +536,28 @@ def spectrum_curve(res: VibrationResult) -> tuple[str, np.ndarray, np.ndarray]:
     if _rigid(res):
         return res.scene.name, f, np.array([r.transmissibility for r in res.frequencies])
     return res.scene.name, f, np.array([r.force / r.plate_acceleration for r in res.frequencies])
+
+
+def _write_paraview(res: VibrationResult, r: FrequencyResult, folder: Path) -> None:
+    """The last cycle at one frequency as a .pvd series (time in s from the start of the run)."""
+    if not r.frames or res.model is None:
+        return
+    from .paraview import write_series
+
+    h = r.history
+    m = res.model
+    times = np.array([t for t, _, _ in r.frames])
+    idx = np.searchsorted(h["time_s"], times - 1e-12)
+    fd = []
+    for k in idx:
+        d = {"time_s": h["time_s"][k], "plate_displacement_m": h["plate_displacement_m"][k]}
+        d["bone_displacement_m"] = h["bone_displacement_m"][k]
+        if m.n_cells:
+            d["gas_pressure_Pa"] = [h[f"pressure_Pa_{c}"][k] for c in range(m.n_cells)]
+        fd.append(d)
+    u = np.array([f[1] for f in r.frames])
+    v = np.array([f[2] for f in r.frames])
+    write_series(m, u, times, fd, folder, velocities=v)
 
 
 def plot_spectra(curves: list, path, rigid: bool, title: str = "") -> None:
