@@ -1,4 +1,4 @@
-"""Command line: `tisim run | sweep | optimize | reproduce` (see `tisim --help`).
+"""Command line: `tisim run | sweep | optimize | reproduce | validate | schema` (see `tisim --help`).
 
 Exit codes: 0 converged, 2 bad input (one line naming file, key and
 expectation), 3 numerical failure or no convergence (outputs up to the last
@@ -22,6 +22,8 @@ EPILOG = """examples:
   tisim sweep scenes/single_bubble.yaml --param gas.initial_pressure_ratio=0,0.3,0.7 -j 2
   tisim optimize scenes/single_bubble.yaml --param gas.initial_pressure_ratio --range 0,0.8
   tisim reproduce --quick
+  tisim validate scenes/*.yaml
+  tisim schema > docs/scene.schema.json
 
 exit codes: 0 ok, 2 bad input, 3 numerical failure or no convergence"""
 
@@ -87,6 +89,18 @@ def _parser() -> argparse.ArgumentParser:
         "--scenes", default=None, help="folder with single_bubble.yaml and double_bubble.yaml (default ./scenes)"
     )
     rp.add_argument("-q", "--quiet", action="store_true", help="print only the final lines")
+
+    va = sub.add_parser("validate", help="check scene files against the schema without running them")
+    va.add_argument("scenes", nargs="+", help="scene YAML files")
+    va.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scene key before checking (repeatable)",
+    )
+    sub.add_parser("schema", help="print the JSON Schema of scene files (published as docs/scene.schema.json)")
     return p
 
 
@@ -109,7 +123,15 @@ def main(argv: list[str] | None = None) -> int:
     from .scene import SceneError
 
     try:
-        return {"run": _run, "sweep": _sweep, "optimize": _optimize, "reproduce": _reproduce}[args.command](args)
+        commands = {
+            "run": _run,
+            "sweep": _sweep,
+            "optimize": _optimize,
+            "reproduce": _reproduce,
+            "validate": _validate,
+            "schema": _schema,
+        }
+        return commands[args.command](args)
     except SceneError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
@@ -184,6 +206,28 @@ def _reproduce(args) -> int:
         f"reproduce ({data['resolution']}): {Path(args.outdir) / 'report.md'}, "
         f"{len(data['figures'])} figures, {data['wall_time_s']:.0f} s"
     )
+    return EXIT_OK
+
+
+def _validate(args) -> int:
+    """Every file is checked; one line each (ok, or the error); exit 2 if any failed."""
+    from .scene import SceneError, load_scene
+
+    failed = 0
+    for path in args.scenes:
+        try:
+            scene = load_scene(path, args.overrides)
+            print(f"ok: {path} ({scene.name}, loading.type {scene.loading.type})")
+        except SceneError as exc:
+            failed += 1
+            print(f"error: {exc}")
+    return EXIT_INPUT if failed else EXIT_OK
+
+
+def _schema(args) -> int:
+    from .schema import schema_text
+
+    sys.stdout.write(schema_text())
     return EXIT_OK
 
 
