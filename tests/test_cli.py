@@ -109,3 +109,39 @@ def test_study_commands_reject_bad_arguments_with_one_line_and_exit_2(tmp_path):
         lines = p.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: ") and expect in lines[0], (args, p.stderr)
     assert not (tmp_path / "out").exists()
+
+
+COARSE_RUN = [
+    "--set",
+    "mesh.element_size=1e-3",
+    "--set",
+    "loading.increments=2",
+    "--set",
+    "loading.max_displacement=1e-3",
+]
+
+
+def test_progress_bar_on_a_terminal_only_and_verbose_history(tmp_path):
+    """stderr a terminal: a tqdm bar ('%|') with the increments; a pipe: no bar. -v logs the
+    check history of every increment (header and 'converged after')."""
+    import os
+    import select
+
+    master, slave = os.openpty()
+    cmd = [sys.executable, "-m", "tisim", "run", str(SCENES / "single_bubble.yaml"), "-o", str(tmp_path / "a")]
+    p = subprocess.Popen(cmd + COARSE_RUN, stdout=subprocess.PIPE, stderr=slave, text=True)
+    chunks = []
+    while p.poll() is None or select.select([master], [], [], 0.1)[0]:
+        if select.select([master], [], [], 0.1)[0]:
+            try:
+                chunks.append(os.read(master, 65536).decode(errors="replace"))
+            except OSError:
+                break
+    os.close(slave)
+    os.close(master)
+    assert p.returncode == 0
+    assert "%|" in "".join(chunks) and "increment" in "".join(chunks)
+    q = tisim("run", str(SCENES / "single_bubble.yaml"), "-o", str(tmp_path / "b"), "-v", *COARSE_RUN)
+    assert q.returncode == 0
+    assert "%|" not in q.stderr
+    assert "increment 1/2 (d = 0.5 mm): converged after" in q.stderr and "imbalance" in q.stderr

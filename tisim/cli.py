@@ -8,6 +8,7 @@ converged increment are written and marked `converged: false`).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -26,6 +27,9 @@ EPILOG = """examples:
   tisim schema > docs/scene.schema.json
 
 exit codes: 0 ok, 2 bad input, 3 numerical failure or no convergence"""
+
+
+VERBOSE_HELP = "log the convergence history of every increment to stderr (this process's runs)"
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -54,6 +58,7 @@ def _parser() -> argparse.ArgumentParser:
         help="override a scene key, e.g. gas.initial_pressure_ratio=0.3 (repeatable)",
     )
     run.add_argument("-q", "--quiet", action="store_true", help="print only the final summary line")
+    run.add_argument("-v", "--verbose", action="store_true", help=VERBOSE_HELP)
 
     sw = sub.add_parser("sweep", help="run a grid over scene keys in parallel; writes sweep.csv and overlays")
     sw.add_argument("scene", help="scene YAML file")
@@ -89,6 +94,7 @@ def _parser() -> argparse.ArgumentParser:
         "--scenes", default=None, help="folder with single_bubble.yaml and double_bubble.yaml (default ./scenes)"
     )
     rp.add_argument("-q", "--quiet", action="store_true", help="print only the final lines")
+    rp.add_argument("-v", "--verbose", action="store_true", help=VERBOSE_HELP)
 
     va = sub.add_parser("validate", help="check scene files against the schema without running them")
     va.add_argument("scenes", nargs="+", help="scene YAML files")
@@ -116,11 +122,17 @@ def _common(sp) -> None:
         help="override a scene key in every case (repeatable)",
     )
     sp.add_argument("-q", "--quiet", action="store_true", help="print only the final lines")
+    sp.add_argument("-v", "--verbose", action="store_true", help=VERBOSE_HELP)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     from .scene import SceneError
+
+    if getattr(args, "verbose", False):
+        import logging
+
+        logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
 
     try:
         commands = {
@@ -148,9 +160,13 @@ def _default_out(args, scene_path: str, command: str) -> Path:
 def _sweep(args) -> int:
     from .sweep import case_reporter, parse_param, sweep
 
+    from .progress import Progress
+
     params = [parse_param(t) for t in args.param]
     out = _default_out(args, args.scene, "sweep")
-    res = sweep(args.scene, params, out, args.jobs, args.overrides, case_reporter(_say(args)))
+    n_cases = math.prod(len(v) for _, v in params)
+    with Progress(n_cases, "sweep", args.quiet, unit="case") as bar:
+        res = sweep(args.scene, params, out, args.jobs, args.overrides, case_reporter(bar.say, bar.step))
     failed = [c.case.name for c in res.cases if not c.converged]
     print(
         f"sweep: {len(res.cases)} cases -> {out / 'sweep.csv'}"
@@ -193,10 +209,14 @@ def _optimize(args) -> int:
 
 
 def _reproduce(args) -> int:
+    from .progress import Progress
     from .reproduce import ReproductionError, reproduce
 
     try:
-        data = reproduce(args.outdir, quick=args.quick, jobs=args.jobs, scene_dir=args.scenes, progress=_say(args))
+        with Progress(None, "reproduce", args.quiet, unit="run") as bar:  # the search decides the run count
+            data = reproduce(
+                args.outdir, quick=args.quick, jobs=args.jobs, scene_dir=args.scenes, progress=bar.say, tick=bar.step
+            )
     except ReproductionError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_NUMERICAL
@@ -238,19 +258,21 @@ def _run(args) -> int:
     outdir = Path(args.outdir) if args.outdir else Path("out") / scene.name
     if scene.loading.type == "vibration":
         return _run_vibration(args, scene, outdir)
+    from .progress import Progress
     from .quasistatic import simulate
 
-    def progress(k, n, row):
-        if not args.quiet:
-            print(
-                f"  increment {k:3d}/{n}: d = {row['displacement_m'] * 1e3:6.3f} mm  "
-                f"F = {row['force_N_per_m']:9.3f} N/m  steps = {int(row['steps'])}",
-                flush=True,
-            )
+    bar = Progress(scene.loading.increments + 1, scene.name, args.quiet, unit="increment")
 
-    if not args.quiet:
-        print(f"tisim {__version__}: {scene.source} -> {outdir}", flush=True)
-    result = simulate(scene, progress=progress)
+    def progress(k, n, row):
+        bar.step()
+        bar.say(
+            f"  increment {k:3d}/{n}: d = {row['displacement_m'] * 1e3:6.3f} mm  "
+            f"F = {row['force_N_per_m']:9.3f} N/m  steps = {int(row['steps'])}"
+        )
+
+    bar.say(f"tisim {__version__}: {scene.source} -> {outdir}")
+    with bar:
+        result = simulate(scene, progress=progress)
     result.write(outdir)
     s = result.summary
     print(
@@ -268,10 +290,18 @@ def _run_vibration(args, scene, outdir: Path) -> int:
     from .solver import NumericalFailure
     from .vibration import band_values, simulate_vibration, write
 
-    say = _say(args)
-    say(f"tisim {__version__}: {scene.source} -> {outdir} (vibration)")
+    from .progress import Progress
+    from .scene import ISO_BANDS_HZ
+
+    ex = scene.vibration.excitation
+    n = {"sine": 1, "time_series": None}.get(ex.type, len(ex.frequencies) or len(ISO_BANDS_HZ))
+    if n is not None and scene.vibration.compare_bare and scene.bubbles:
+        n *= 2
+    bar = Progress(n, scene.name, args.quiet, unit="frequency")
+    bar.say(f"tisim {__version__}: {scene.source} -> {outdir} (vibration)")
     try:
-        res = simulate_vibration(scene, outdir, say)
+        with bar:
+            res = simulate_vibration(scene, outdir, bar.say, bar.step)
     except NumericalFailure as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_NUMERICAL

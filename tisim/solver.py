@@ -17,6 +17,7 @@ runaway kinetic energy raise `NumericalFailure` with a diagnostic.
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 
@@ -104,6 +105,26 @@ class IncrementStats:
 
 
 BALANCE_NONE, BALANCE_BONE, BALANCE_PROBE = "none", "bone", "probe"
+log = logging.getLogger("tisim.solver")
+
+
+def _log_history(context: str, stats: "IncrementStats") -> None:
+    """One INFO record per increment (`tisim run -v`): the check history of the relaxation."""
+    if not log.isEnabledFor(logging.INFO):
+        return
+    rows = "\n".join(f"    {s:8d} {r:10.3e} {k:10.3e} {b:10.3e} {c:9.3g}" for s, r, k, b, c in stats.history)
+    log.info(
+        "%s: %s after %d steps\n    %8s %10s %10s %10s %9s\n%s",
+        context,
+        "converged" if stats.converged else "NOT converged",
+        stats.steps,
+        "steps",
+        "residual",
+        "KE/SE",
+        "imbalance",
+        "damping",
+        rows,
+    )
 
 
 class Relaxation:
@@ -168,15 +189,16 @@ class Relaxation:
             ke_ratio = diag[D.D_KE] / max(energy, self.force_floor * self.model.element_size)
             balance = self.force_imbalance(diag)
             history.append((steps, res_ratio, ke_ratio, balance, diag[D.D_DAMP]))
-            if (
+            ok = (
                 res_ratio <= spec.tolerance
                 and ke_ratio <= spec.kinetic_tolerance
                 and balance <= spec.force_tolerance
                 and not diag[D.D_BAD_ELEM]
-            ):
-                return IncrementStats(steps, True, res_ratio, ke_ratio, diag, history)
-            if steps >= spec.max_steps:
-                return IncrementStats(steps, False, res_ratio, ke_ratio, diag, history)
+            )
+            if ok or steps >= spec.max_steps:
+                stats = IncrementStats(steps, bool(ok), res_ratio, ke_ratio, diag, history)
+                _log_history(context, stats)
+                return stats
             if steps > 20 * n and energy > 0 and diag[D.D_KE] > 100.0 * energy:
                 raise NumericalFailure(
                     f"explicit instability during {context}, step {steps}: kinetic energy {diag[D.D_KE]:.3g} J/m "

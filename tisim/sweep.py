@@ -101,10 +101,13 @@ class SweepResult:
 Progress = Optional[Callable[[int, int, CaseResult], None]]
 
 
-def case_reporter(say: Callable[[str], None]) -> Callable[[int, int, CaseResult], None]:
-    """A `progress` callback printing one line per finished case through `say`."""
+def case_reporter(say: Callable[[str], None], tick: Callable[[], None] | None = None):
+    """A `progress` callback printing one line per finished case through `say` (and calling
+    `tick`, e.g. a progress bar's step)."""
 
     def report(k: int, n: int, r: CaseResult) -> None:
+        if tick is not None:
+            tick()
         s = r.summary
         if r.vibration:
             bands = ", ".join(f"{c} = {s['band_values'][c]:.4g}" for c in VIBRATION_COLUMNS if c in s["band_values"])

@@ -333,9 +333,10 @@ def prepare(scene: Scene, outdir: Path | None, say=print) -> Shaker:
     return Shaker(scene, model, dev, preload, qs.relax.serial)
 
 
-def simulate_vibration(scene, outdir=None, say=print) -> VibrationResult:
+def simulate_vibration(scene, outdir=None, say=print, tick=None) -> VibrationResult:
     """Run a vibration scene (path, dict or Scene). `outdir` holds the preload state file for
-    restarts (and receives nothing else here; see `write`)."""
+    restarts (and receives nothing else here; see `write`); `tick()` is called after every
+    frequency."""
     scene = load_scene(scene) if not isinstance(scene, Scene) else scene
     if scene.loading.type != "vibration":
         raise SceneError(f"{scene.source}: loading.type: expected vibration for a vibration run")
@@ -360,6 +361,8 @@ def simulate_vibration(scene, outdir=None, say=print) -> VibrationResult:
             t1 = time.perf_counter()
             r = shaker.sine(f)
             results.append(r)
+            if tick is not None:
+                tick()
             tr = abs(r.transmissibility) if shaker.vib.bone.condition == "rigid_body" else abs(r.force)
             label = "|T|" if shaker.vib.bone.condition == "rigid_body" else "|F| [N/m]"
             say(
@@ -385,7 +388,7 @@ def simulate_vibration(scene, outdir=None, say=print) -> VibrationResult:
             vibration=dataclasses.replace(scene.vibration, compare_bare=False),
         )
         say("bare finger reference:")
-        res.bare = simulate_vibration(bare_scene, outdir / "bare" if outdir is not None else None, say)
+        res.bare = simulate_vibration(bare_scene, outdir / "bare" if outdir is not None else None, say, tick)
     return res
 
 
