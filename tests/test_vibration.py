@@ -208,6 +208,20 @@ def test_steady_state_amplitude_converges_with_time_step_and_transient(preload_d
     assert abs(t_long / t1 - 1) < 0.01, (t1, t_long)
 
 
+def test_transient_is_extended_until_the_fit_window_settles(preload_dir):
+    """Near the bone-on-cell resonance (40 Hz on the coarse model, peak |T| ~ 3.7) a 0.05 s
+    settle time leaves a drifting fit window; the run goes on by fit_cycles until the two
+    halves of the window agree within settle_tolerance (1 %): measured 11 cycles discarded
+    instead of 3, change 0.55 %. With the tolerance at infinity nothing is extended."""
+    base = ["vibration.excitation.frequency=40", "vibration.excitation.settle_time=0.05"]
+    r = simulate_vibration(scene(*base), preload_dir, _quiet).frequencies[0]
+    assert r.settle_change <= 0.01
+    assert r.discard_cycles > 3
+    fixed = simulate_vibration(scene(*base, "vibration.excitation.settle_tolerance=1e9"), preload_dir, _quiet)
+    assert fixed.frequencies[0].discard_cycles == 3
+    assert fixed.frequencies[0].settle_change > 0.01  # the short window had not settled
+
+
 def test_restart_reuses_the_preload_state_file(tmp_path):
     """The second run finds preload.npz, does not relax again, and gives the same spectrum;
     the written folder holds the ParaView series of the last cycle."""

@@ -278,6 +278,10 @@ class Excitation:
     )
     ramp_cycles: float = _f(1.0, "cycles over which the amplitude ramps up (raised cosine)", "", lo=0.0)
     samples_per_cycle: int = _f(40, "output samples per cycle", "", lo=8)
+    settle_tolerance: float = _f(
+        0.01, "run on (fit_cycles at a time) until the fit's first and second halves differ by less", "", lo=0.0
+    )
+    max_settle_time: float = _f(0.5, "give up extending the transient after this long (reported)", "s", lo=0.0)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -7,8 +7,9 @@
 2. Per frequency (sine: one; stepped sine: each, from the preload state): real masses, a
    stable step that fits a whole number of steps into a cycle, the plate moved by a
    ramped sine; `discard` cycles are dropped as transient and the last `fit_cycles` whole
-   cycles fitted harmonically (spectrum.py), with the first-half / second-half change of
-   the amplitude reported as the steady-state check.
+   cycles fitted harmonically (spectrum.py). The first-half / second-half change of the
+   amplitude is the steady-state check: while it exceeds `settle_tolerance` the run goes on
+   by `fit_cycles` (up to `max_settle_time`) and the fit moves to the newest cycles.
 3. Outputs: dynamics.csv (time histories), spectrum.csv, summary.json, transmissibility.png.
    With the bone a rigid body the transmissibility is bone over plate acceleration; with
    the bone held, the dynamic contact force gives the dynamic stiffness and apparent mass.
@@ -241,20 +242,29 @@ class Shaker:
         self.stepper = DynamicStepper(self.dev, self.model, self.vib, dt, self.mass, self.serial)
         return self.stepper
 
-    def run_table(self, x_plate: np.ndarray, n_sub: int, dt: float, keep_from: float = math.inf) -> _Sampler:
+    def run_table(
+        self, x_plate: np.ndarray, n_sub: int, dt: float, keep_from: float = math.inf, sampler: _Sampler | None = None
+    ) -> _Sampler:
         """Advance through the plate table, sampling every n_sub steps; node displacements and
-        velocities are kept from time `keep_from` on."""
-        stepper = self.start(dt)
-        sampler = _Sampler(self)
+        velocities are kept from time `keep_from` on. Without `sampler` the run starts from
+        the preload at t = 0 (x_plate[0] is the plate at rest); with one it continues the
+        running integration (x_plate[0] is the plate at its last sample) and appends."""
+        if sampler is None:
+            stepper = self.start(dt)
+            sampler = _Sampler(self)
+            k_start = 0
+            sampler.take(0.0, self.dev.get("diag"), x_plate[0])
+        else:
+            stepper = self.stepper
+            k_start = stepper.steps
         sampler.keep_from = keep_from - 0.25 * n_sub * dt  # round-off in the sample times
-        diag = self.dev.get("diag")
-        sampler.take(0.0, diag, x_plate[0])
+        sampler.frames = [f for f in sampler.frames if f[0] >= sampler.keep_from]
         n = len(x_plate) - 1
         for k0 in range(0, n, n_sub):
             k1 = min(k0 + n_sub, n)
             diag = stepper.advance(x_plate[k0 : k1 + 1])
             self.dev.put("slave_friction_start", self.dev.get("slave_friction"))
-            sampler.take(k1 * dt, diag, x_plate[k1])
+            sampler.take((k_start + k1) * dt, diag, x_plate[k1])
         self.total_steps += n
         return sampler
 
@@ -263,16 +273,34 @@ class Shaker:
         n_sub, dt = _steps_per_sample(self.time_step.dt, frequency, ex.samples_per_cycle)
         skip = discard_cycles(ex, frequency)
         cycles = skip + ex.fit_cycles
-        n = cycles * ex.samples_per_cycle * n_sub
-        t = np.arange(n + 1) * dt
-        x = sine_displacement(t, frequency, ex.amplitude, ex.ramp_cycles)
-        s = self.run_table(x, n_sub, dt, keep_from=(cycles - 1) / frequency)
+        per_cycle = ex.samples_per_cycle * n_sub
+        rigid = self.vib.bone.condition == "rigid_body"
+
+        def table(c0, c1):  # plate displacement from step c0 * per_cycle to c1 * per_cycle
+            t = np.arange(c0 * per_cycle, c1 * per_cycle + 1) * dt
+            return sine_displacement(t, frequency, ex.amplitude, ex.ramp_cycles)
+
+        def window(h):
+            fit = slice((cycles - ex.fit_cycles) * ex.samples_per_cycle, None)
+            check = h["bone_displacement_m"] if rigid else h["bone_force_N_per_m"]
+            return fit, settled(h["time_s"][fit], check[fit], frequency, ex.fit_cycles)
+
+        s = self.run_table(table(0, cycles), n_sub, dt, keep_from=(cycles - 1) / frequency)
+        fit, change = window(s.arrays())
+        # run on while the fit window still drifts (a lightly damped mode near resonance)
+        limit = skip + math.ceil(ex.max_settle_time * frequency)
+        while change > ex.settle_tolerance and cycles - ex.fit_cycles < limit:
+            s = self.run_table(
+                table(cycles, cycles + ex.fit_cycles), n_sub, dt, (cycles + ex.fit_cycles - 1) / frequency, s
+            )
+            cycles += ex.fit_cycles
+            fit, change = window(s.arrays())
+        skip = cycles - ex.fit_cycles
+        n = cycles * per_cycle
         h = s.arrays()
-        fit = slice(skip * ex.samples_per_cycle, None)
         tt = h["time_s"][fit]
         w2 = -((2 * np.pi * frequency) ** 2)
         plate = harmonic_fit(tt, h["plate_displacement_m"][fit], frequency) * w2
-        rigid = self.vib.bone.condition == "rigid_body"
         bone_y = h["bone_displacement_m"][fit]
         bone = harmonic_fit(tt, bone_y, frequency) * w2 if rigid else 0j
         force = harmonic_fit(tt, h["bone_force_N_per_m"][fit], frequency)
@@ -281,7 +309,6 @@ class Shaker:
         strain = np.abs(harmonic_fit(tt, np.array(s.strain)[fit], frequency)) if self.soft.any() else np.zeros(1)
         k = int(np.argmax(strain))
         elem = int(np.flatnonzero(self.soft)[k]) if self.soft.any() else -1
-        check = bone_y if rigid else h["bone_force_N_per_m"][fit]
         return FrequencyResult(
             frequency,
             dt,
@@ -296,7 +323,7 @@ class Shaker:
             float(strain[k]),
             elem,
             LAYER_NAMES[self.model.elem_layer[elem]] if elem >= 0 else "",
-            settled(tt, check, frequency, ex.fit_cycles),
+            change,
             h,
             s.frames,
         )

@@ -5,6 +5,9 @@
     python tools/bench.py --only reproduce --repeat 1
 
 Sections (every figure is the median of --repeat runs, with min and max):
+  machine    the limits the step is measured against: f64 multiply-add latency (one
+             dependent chain) and scalar throughput (eight chains) in a Taichi kernel on
+             one thread, and memory copy bandwidth (NumPy) from DRAM and from cache.
   step       ns per element-step of the full explicit step (solids + membranes + gas +
              contact + update: `kernels.step.advance`) at the default mesh of
              scenes/single_bubble.yaml and at 1/2 and 1/4 of its element size (~4x, ~16x
@@ -40,7 +43,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "scenes" / "single_bubble.yaml"
-SECTIONS = ("step", "numpy", "compile", "curve", "reproduce", "vibration", "dr")
+SECTIONS = ("machine", "step", "numpy", "compile", "curve", "reproduce", "vibration", "dr")
 
 
 def stats(values) -> dict:
@@ -79,7 +82,8 @@ def _setup(element_size: float, precision: str, threads: int, overrides=()):
     from tisim.solver import Relaxation, configure_device
 
     init_taichi("cpu", precision, threads)
-    scene = load_scene(SCENE, [f"mesh.element_size={element_size}", f"solver.precision={precision}", *overrides])
+    sets = [f"mesh.element_size={element_size}", f"solver.precision={precision}", f"solver.threads={threads}"]
+    scene = load_scene(SCENE, [*sets, *overrides])
     model = build_model(scene)
     dev = DeviceArrays(model, precision)
     relax = Relaxation(model, dev, scene.solver, configure_device(dev, model, scene))
@@ -220,6 +224,59 @@ def worker_compile() -> dict:
     return out
 
 
+def worker_machine(repeat: int) -> dict:
+    import taichi as ti
+
+    ti.init(arch=ti.cpu, cpu_max_num_threads=1, default_fp=ti.f64, log_level=ti.ERROR)
+
+    @ti.kernel
+    def chain(n: ti.i32) -> ti.f64:
+        x = 1.0
+        ti.loop_config(serialize=True)
+        for _ in range(n):
+            x = x * 0.999999 + 1e-7
+        return x
+
+    @ti.kernel
+    def chains(n: ti.i32) -> ti.f64:
+        a = ti.Vector([1.0] * 8)
+        c = ti.Vector([0.999999 - 1e-6 * k for k in range(8)])
+        ti.loop_config(serialize=True)
+        for _ in range(n):
+            a = a * c + 1e-7
+        return a.sum()
+
+    n = 50_000_000
+    chain(10)
+    chains(10)
+    lat, thr = [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        chain(n)
+        lat.append((time.perf_counter() - t0) / n * 1e9)
+        t0 = time.perf_counter()
+        chains(n // 8)
+        thr.append(2 * 8 * (n // 8) / (time.perf_counter() - t0) / 1e9)
+    bw = {}
+    for label, size, reps in (("dram", 50_000_000, 5), ("cache", 400_000, 2000)):
+        a, b = np.ones(size), np.empty(size)
+        np.copyto(b, a)
+        runs = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            for _ in range(reps):
+                np.copyto(b, a)
+            runs.append(2 * a.nbytes * reps / (time.perf_counter() - t0) / 1e9)
+        bw[label] = stats(runs)
+    return {
+        "fma_latency_ns": stats(lat),
+        "scalar_gflops": stats(thr),
+        "copy_bandwidth_dram_GBs": bw["dram"],
+        "copy_bandwidth_cache_GBs": bw["cache"],
+        "cache_array_bytes": 2 * 400_000 * 8,
+    }
+
+
 def _default_element_size() -> float:
     from tisim.scene import load_scene
 
@@ -323,6 +380,14 @@ def section_dr(repeat: int) -> dict:
 
 def table(res: dict) -> str:
     lines = []
+    if "machine" in res:
+        r = res["machine"]
+        lines.append(
+            f"machine: f64 multiply-add latency {fmt(r['fma_latency_ns'], 'ns', digits=3)}, scalar throughput "
+            f"{fmt(r['scalar_gflops'], 'GFlop/s', digits=3)}, copy bandwidth DRAM "
+            f"{fmt(r['copy_bandwidth_dram_GBs'], 'GB/s', digits=3)}, "
+            f"cache {fmt(r['copy_bandwidth_cache_GBs'], 'GB/s', digits=3)}"
+        )
     if "step" in res:
         lines.append("full explicit step (ns per element-step, median [min-max])")
         for r in res["step"]["rows"]:
@@ -385,6 +450,8 @@ def main(argv=None) -> int:
         kind, *rest = args.worker
         if kind == "step":
             out = worker_step(rest[0], int(rest[1]), int(rest[2]))
+        elif kind == "machine":
+            out = worker_machine(int(rest[0]))
         elif kind == "numpy":
             out = worker_numpy(int(rest[0]))
         else:
@@ -398,7 +465,9 @@ def main(argv=None) -> int:
     res: dict = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]}, "repeat": args.repeat}
     for name in only:
         t0 = time.perf_counter()
-        if name == "step":
+        if name == "machine":
+            res[name] = _worker("machine", args.repeat)
+        elif name == "step":
             res[name] = section_step(args.repeat)
         elif name == "numpy":
             res[name] = _worker("numpy", args.repeat)
