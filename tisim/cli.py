@@ -21,6 +21,7 @@ EPILOG = """examples:
   tisim run scenes/single_bubble.yaml -o out/p07 --set gas.initial_pressure_ratio=0.7
   tisim run scenes/double_bubble.yaml --set mesh.element_size=0.3e-3 --set bubbles.0.base=free
   tisim sweep scenes/single_bubble.yaml --param gas.initial_pressure_ratio=0,0.3,0.7 -j 2
+  tisim sweep scenes/single_bubble.yaml --param gas.initial_pressure_ratio=0,0.3,0.7 --scheduler tcp://head:8786
   tisim optimize scenes/single_bubble.yaml --param gas.initial_pressure_ratio --range 0,0.8
   tisim reproduce --quick
   tisim validate scenes/*.yaml
@@ -64,6 +65,12 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("scene", help="scene YAML file")
     sw.add_argument(
         "--param", action="append", required=True, metavar="KEY=V1,V2,...", help="a swept key (repeatable: grid)"
+    )
+    sw.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run the cases on a Dask distributed cluster (e.g. tcp://host:8786; pip install 'tisim[dask]')",
     )
     _common(sw)
 
@@ -166,7 +173,9 @@ def _sweep(args) -> int:
     out = _default_out(args, args.scene, "sweep")
     n_cases = math.prod(len(v) for _, v in params)
     with Progress(n_cases, "sweep", args.quiet, unit="case") as bar:
-        res = sweep(args.scene, params, out, args.jobs, args.overrides, case_reporter(bar.say, bar.step))
+        res = sweep(
+            args.scene, params, out, args.jobs, args.overrides, case_reporter(bar.say, bar.step), args.scheduler
+        )
     failed = [c.case.name for c in res.cases if not c.converged]
     print(
         f"sweep: {len(res.cases)} cases -> {out / 'sweep.csv'}"

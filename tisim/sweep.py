@@ -161,16 +161,24 @@ def threads_per_case(jobs: int) -> int:
 
 
 def run_cases(
-    cases: list[Case], outdir, jobs: int | None = None, progress: Progress = None, resume: bool = True
+    cases: list[Case],
+    outdir,
+    jobs: int | None = None,
+    progress: Progress = None,
+    resume: bool = True,
+    scheduler: str | None = None,
 ) -> list[CaseResult]:
     """Validate every case (SceneError before anything runs), then run them in `jobs`
-    worker processes (default: the number of cores). Each case gets
-    solver.threads = cores // jobs unless it sets solver.threads itself. With `resume`,
-    a case whose folder already holds a complete run of the same scene is read back
-    instead of rerun (interrupted sweeps continue where they stopped)."""
+    worker processes (default: the number of cores), or with `scheduler` (a Dask
+    distributed scheduler address, e.g. tcp://host:8786) on that cluster's workers. Each
+    case gets solver.threads = cores // jobs (1 on a cluster) unless it sets
+    solver.threads itself. The output folder must be visible to the workers (a shared
+    file system). With `resume`, a case whose folder already holds a complete run of the
+    same scene is read back instead of rerun (interrupted sweeps continue where they
+    stopped)."""
     outdir = Path(outdir)
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(cases))) if cases else 1
-    threads = threads_per_case(jobs)
+    threads = 1 if scheduler else threads_per_case(jobs)
     plans = []
     for case in cases:
         assigns = case.assignments
@@ -190,19 +198,42 @@ def run_cases(
             todo.append(i)
     if not todo:
         return results
+
+    def finished(done, i, summary, history):
+        results[i] = CaseResult(cases[i], outdir / cases[i].name, summary, history)
+        if progress:
+            progress(done, len(cases), results[i])
+
+    args = {i: (_picklable(plans[i][0].scene), plans[i][1], str((outdir / plans[i][0].name).resolve())) for i in todo}
+    first = len(cases) - len(todo) + 1
+    if scheduler:
+        _run_on_cluster(scheduler, args, first, finished)
+        return results
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx) as pool:
-        futures = {
-            pool.submit(_run_case, _picklable(plans[i][0].scene), plans[i][1], str(outdir / plans[i][0].name)): i
-            for i in todo
-        }
-        for done, fut in enumerate(as_completed(futures), len(cases) - len(todo) + 1):
-            i = futures[fut]
-            summary, history = fut.result()
-            results[i] = CaseResult(cases[i], outdir / cases[i].name, summary, history)
-            if progress:
-                progress(done, len(cases), results[i])
+        futures = {pool.submit(_run_case, *a): i for i, a in args.items()}
+        for done, fut in enumerate(as_completed(futures), first):
+            finished(done, futures[fut], *fut.result())
     return results
+
+
+def _run_on_cluster(address: str, args: dict, first: int, finished) -> None:
+    """The cases on a Dask distributed cluster (`pip install tisim[dask]`)."""
+    try:
+        from distributed import Client
+        from distributed import as_completed as dask_completed
+    except ImportError:
+        raise SceneError(
+            f"--scheduler {address}: Dask distributed is not installed (pip install 'tisim[dask]')"
+        ) from None
+    try:
+        client = Client(address, timeout=10)
+    except (OSError, TimeoutError) as exc:
+        raise SceneError(f"--scheduler {address}: cannot connect to a Dask scheduler there ({exc})") from None
+    with client:
+        futures = {client.submit(_run_case, *a, pure=False, key=f"tisim-case-{i}"): i for i, a in args.items()}
+        for done, fut in enumerate(dask_completed(futures), first):
+            finished(done, futures[fut], *fut.result())
 
 
 def load_complete(case_dir: Path, scene) -> tuple[dict, dict] | None:
@@ -271,10 +302,13 @@ def _run_case(scene: SceneSource, assignments: list[str], outdir: str):
     return result.summary, result.history
 
 
-def sweep(scene: SceneSource, params: list, outdir, jobs: int | None = None, overrides=(), progress=None):
-    """Run the grid over `params` ([(key, [values])]) and write sweep.csv and overlay plots."""
+def sweep(
+    scene: SceneSource, params: list, outdir, jobs: int | None = None, overrides=(), progress=None, scheduler=None
+):
+    """Run the grid over `params` ([(key, [values])]) and write sweep.csv and overlay plots;
+    `scheduler`: a Dask distributed scheduler address to run the cases on (see run_cases)."""
     cases = grid_cases(scene, params, overrides)
-    results = run_cases(cases, outdir, jobs, progress)
+    results = run_cases(cases, outdir, jobs, progress, scheduler=scheduler)
     out = SweepResult(Path(outdir), params, results)
     write_table(out.outdir / "sweep.csv", results)
     plot_overlays(out)

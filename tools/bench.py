@@ -229,33 +229,37 @@ def worker_machine(repeat: int) -> dict:
 
     ti.init(arch=ti.cpu, cpu_max_num_threads=1, default_fp=ti.f64, log_level=ti.ERROR)
 
-    @ti.kernel
-    def chain(n: ti.i32) -> ti.f64:
+    def chain(n, out):
         x = 1.0
         ti.loop_config(serialize=True)
         for _ in range(n):
             x = x * 0.999999 + 1e-7
-        return x
+        out[0] = x
 
-    @ti.kernel
-    def chains(n: ti.i32) -> ti.f64:
-        a = ti.Vector([1.0] * 8)
-        c = ti.Vector([0.999999 - 1e-6 * k for k in range(8)])
+    def chains(n, out):
+        a0, a1, a2, a3, a4, a5, a6, a7 = 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0
         ti.loop_config(serialize=True)
         for _ in range(n):
-            a = a * c + 1e-7
-        return a.sum()
+            a0, a1, a2, a3 = a0 * 0.999999 + 1e-7, a1 * 0.999998 + 1e-7, a2 * 0.999997 + 1e-7, a3 * 0.999996 + 1e-7
+            a4, a5, a6, a7 = a4 * 0.999995 + 1e-7, a5 * 0.999994 + 1e-7, a6 * 0.999993 + 1e-7, a7 * 0.999992 + 1e-7
+        out[0] = a0 + a1 + a2 + a3 + a4 + a5 + a6 + a7
+
+    # annotations as objects: this module's `from __future__ import annotations` makes them strings
+    for fn in (chain, chains):
+        fn.__annotations__ = {"n": ti.i32, "out": ti.types.ndarray()}
+    chain, chains = ti.kernel(chain), ti.kernel(chains)
 
     n = 50_000_000
-    chain(10)
-    chains(10)
+    out = np.zeros(1)
+    chain(10, out)
+    chains(10, out)
     lat, thr = [], []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        chain(n)
+        chain(n, out)
         lat.append((time.perf_counter() - t0) / n * 1e9)
         t0 = time.perf_counter()
-        chains(n // 8)
+        chains(n // 8, out)
         thr.append(2 * 8 * (n // 8) / (time.perf_counter() - t0) / 1e9)
     bw = {}
     for label, size, reps in (("dram", 50_000_000, 5), ("cache", 400_000, 2000)):
