@@ -13,9 +13,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import yaml
-
 import tisim
+from tisim.scene import parse_yaml
 from tisim.sweep import sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,7 +27,8 @@ def main(argv=None) -> Path:
     args = ap.parse_args(argv)
 
     # a scene is a plain dict: start from a shipped file and change what the study needs
-    scene = yaml.safe_load((ROOT / "scenes" / "single_bubble.yaml").read_text())
+    # (parse_yaml reads 1e-3-style numbers as floats, as scene files do; yaml.safe_load would not)
+    scene = parse_yaml((ROOT / "scenes" / "single_bubble.yaml").read_text())
     scene["name"] = "example"
     if args.coarse:
         scene["mesh"]["element_size"] = 1.0e-3

@@ -246,3 +246,77 @@ def test_restart_reuses_the_preload_state_file(tmp_path):
     last = meshio.read(frames[-1])
     assert last.point_data["velocity_m_per_s"].shape == (first.model.n_nodes, 3)
     assert last.field_data["time_s"][0] == pytest.approx(first.frequencies[0].history["time_s"][-1])
+
+
+def test_series_displacement_integrates_twice_from_rest():
+    """a = A sin(omega t) from rest integrates to x = (A / omega) t - (A / omega^2) sin(omega t)
+    (trapezoidal rule: second order; 1e-4 of the amplitude at 200 samples per period)."""
+    from tisim.excitation import series_displacement
+
+    A, f = 10.0, 50.0
+    w = 2 * np.pi * f
+    t_rec = np.linspace(0.0, 0.1, 4001)
+    t, x = series_displacement(t_rec, A * np.sin(w * t_rec), 1.0 / (200 * f))
+    exact = A / w * t - A / w**2 * np.sin(w * t)
+    assert np.max(np.abs(x - exact)) < 1e-4 * np.max(np.abs(exact))
+
+
+def test_time_series_excitation_matches_the_stepped_sine(tmp_path, preload_dir):
+    """A recorded acceleration (CSV: a 200 Hz sine with a 2-cycle raised-cosine ramp, 0.15 s)
+    drives the plate; the 200 Hz third-octave band ratio of bone to plate acceleration over
+    the record agrees with the stepped-sine |T| at 200 Hz within 15 % (the record includes
+    the start-up transient; the band ratio is an rms over the whole record)."""
+    from tisim.excitation import ramp
+
+    t = np.arange(0.0, 0.15, 2e-5)
+    a = 10.0 * ramp(t, 2 / 200.0) * np.sin(2 * np.pi * 200.0 * t)
+    csv_path = tmp_path / "handle.csv"
+    np.savetxt(csv_path, np.column_stack([t, a]), delimiter=",", header="time_s,acceleration_m_s2")
+    series = simulate_vibration(
+        scene("vibration.excitation.type=time_series", f"vibration.excitation.file={csv_path}"), preload_dir, _quiet
+    )
+    bands = list(series.series["bands_Hz"])
+    ratio = series.series["band_transmissibility"][bands.index(200.0)]
+    sine = simulate_vibration(
+        scene("vibration.excitation.frequency=200", "vibration.excitation.fit_cycles=3"), preload_dir, _quiet
+    )
+    t_sine = abs(sine.frequencies[0].transmissibility)
+    assert abs(ratio / t_sine - 1) < 0.15, (ratio, t_sine)
+    write(series, tmp_path / "out")
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["series_bands_Hz"]
+
+
+def test_mass_scaling_reaches_the_requested_step_and_reports_the_added_mass(preload_dir):
+    """Off by default (0 % added); asked for twice the stable step, the nodes that limit the
+    step get heavier until the Gershgorin bound allows it, and the added mass is reported."""
+    plain = prepare(scene(), preload_dir, _quiet)
+    assert plain.time_step.added_mass_percent == 0.0
+    target = 2.0 * plain.time_step.dt
+    scaled = prepare(scene(f"vibration.mass_scaling_time_step={target}"), preload_dir, _quiet)
+    ts = scaled.time_step
+    assert ts.dt == pytest.approx(target) and 0.0 < ts.added_mass_percent < 100.0
+    # with the new masses the Gershgorin bound allows the step (node_stiffness: the bound
+    # stable_step just evaluated)
+    k = scaled.dev.get("node_stiffness")
+    moving = (~scaled.model.node_fixed).any(axis=1)
+    omega = np.sqrt(np.max(np.where(moving, k / scaled.mass, 0.0)))
+    assert 2.0 / omega >= target / scaled.vib.time_step_safety * (1 - 1e-9)
+
+
+def test_compare_bare_gives_the_glove_effect(preload_dir, tmp_path):
+    """compare_bare: the same run without bubbles; spectrum rows carry the bare finger's
+    transmissibility and the glove ratio, band values the glove TR."""
+    s = scene(
+        "vibration.excitation.type=stepped_sine",
+        "vibration.excitation.frequencies=[200,400]",
+        "vibration.excitation.settle_time=0.01",
+        "vibration.compare_bare=true",
+    )
+    res = simulate_vibration(s, tmp_path, _quiet)
+    assert res.bare is not None and not res.bare.scene.bubbles
+    from tisim.vibration import band_values, spectrum_rows
+
+    rows = spectrum_rows(res)
+    for r, b in zip(rows, res.bare.frequencies):
+        assert r["glove_transmissibility"] == pytest.approx(r["transmissibility"] / abs(b.transmissibility))
+    assert "TR_H_glove" in band_values(res)
