@@ -77,7 +77,9 @@ vibration:
     amplitude: 10.0                       # m/s^2 plate acceleration (small-signal; ISO tests use ~30-50 m/s^2 rms broadband)
     fit_cycles: 4
     discard_cycles: 3
-    settle_time: 0.12                     # s: the bone-on-cell mode (~15-30 Hz) rings down slowly (docs/vibration.md)
+    settle_time: 0.12                     # s: at least; the bone-on-cell mode (40-75 Hz) rings down slowly (docs/vibration.md)
+    settle_tolerance: 0.01                # then run on until the fit window's halves agree within 1 % ...
+    max_settle_time: 0.5                  # ... for at most 0.5 s more
     ramp_cycles: 2.0
     samples_per_cycle: 40
   damping:
