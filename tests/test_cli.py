@@ -8,6 +8,16 @@ import sys
 from conftest import SCENES
 
 
+COARSE_RUN = [
+    "--set",
+    "mesh.element_size=1e-3",
+    "--set",
+    "loading.increments=2",
+    "--set",
+    "loading.max_displacement=1e-3",
+]
+
+
 def tisim(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "tisim", *args], capture_output=True, text=True, cwd=cwd, timeout=600)
 
@@ -19,12 +29,7 @@ def test_run_writes_history_summary_and_plot(tmp_path):
         str(SCENES / "single_bubble.yaml"),
         "-o",
         str(out),
-        "--set",
-        "mesh.element_size=1e-3",
-        "--set",
-        "loading.increments=2",
-        "--set",
-        "loading.max_displacement=1e-3",
+        *COARSE_RUN,
         "--set",
         "gas.initial_pressure_ratio=0.5",
     )
@@ -109,16 +114,6 @@ def test_study_commands_reject_bad_arguments_with_one_line_and_exit_2(tmp_path):
         lines = p.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: ") and expect in lines[0], (args, p.stderr)
     assert not (tmp_path / "out").exists()
-
-
-COARSE_RUN = [
-    "--set",
-    "mesh.element_size=1e-3",
-    "--set",
-    "loading.increments=2",
-    "--set",
-    "loading.max_displacement=1e-3",
-]
 
 
 def test_progress_bar_on_a_terminal_only_and_verbose_history(tmp_path):

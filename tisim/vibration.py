@@ -263,7 +263,8 @@ class Shaker:
         for k0 in range(0, n, n_sub):
             k1 = min(k0 + n_sub, n)
             diag = stepper.advance(x_plate[k0 : k1 + 1])
-            self.dev.put("slave_friction_start", self.dev.get("slave_friction"))
+            if self.scene.contact.friction > 0.0:  # commit the elastic-slip state (a host round trip)
+                self.dev.put("slave_friction_start", self.dev.get("slave_friction"))
             sampler.take((k_start + k1) * dt, diag, x_plate[k1])
         self.total_steps += n
         return sampler
