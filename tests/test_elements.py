@@ -136,6 +136,38 @@ def test_patch_test_uniform_strain_is_exact(name):
     np.testing.assert_allclose(J, np.linalg.det(np.eye(2) + A), rtol=1e-6)
 
 
+@pytest.mark.parametrize("name", MATERIALS)
+def test_collapsed_quad_triangles_pass_the_patch_test_and_rigid_motions(name):
+    """Triangles from imported meshes run as collapsed quads (a, b, c, c): uniform strain
+    exact, rigid motion force free, forces the energy gradient."""
+    X, quads = block_mesh(3 * H, 3 * H, 3, 3, distortion=0.3, seed=11)
+    tris = np.concatenate([quads[:, [0, 1, 2, 2]], quads[:, [0, 2, 3, 3]]])
+    bnd = block_boundary(3, 3)["outline"]
+    fixed = np.zeros((len(X), 2), bool)
+    fixed[bnd] = True
+    A = np.array([[0.08, 0.03], [-0.02, -0.05]])
+    exact = X @ A.T
+    h = Harness(block_model(X, tris, [MATERIALS[name]], H, fixed=fixed), scene=tight_scene())
+    stats, u = h.solve(np.where(fixed, exact, 0.0))
+    assert stats.converged
+    interior = np.setdiff1d(np.arange(len(X)), bnd)
+    np.testing.assert_allclose(u[interior], exact[interior], atol=1e-6 * H)
+
+    free = Harness(block_model(X, tris, [MATERIALS[name]], H), scene=tight_scene())
+    R = rotation(0.7)
+    r, _ = free.residual(X @ R.T - X + np.array([2e-4, -1e-4]))
+    assert np.abs(r).max() < 1e-9 * MATERIALS[name].shear_modulus * H
+    u0 = (
+        X @ (R @ np.array([[1.2, 0.1], [-0.05, 0.85]])).T
+        - X
+        + 0.1 * H * np.random.default_rng(3).uniform(-1, 1, X.shape)
+    )
+    dofs = [(i, k) for i in range(len(X)) for k in range(2)]
+    g = fd_gradient(free, u0, dofs, eps=1e-7 * H)
+    r, _ = free.residual(u0)
+    np.testing.assert_allclose([r[i, k] for i, k in dofs], -g, atol=2e-6 * np.abs(g).max())
+
+
 def lame_inner_reaction(a, b, mu, lam, ua):
     """Plane-strain Lame cylinder, inner radius displaced by ua, outer surface free:
     total radial force the inner support exerts on a quarter ring (N/m), and u(b)."""

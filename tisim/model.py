@@ -16,7 +16,8 @@ from .kernels.diag import GROUP_BONE, GROUP_FREE, GROUP_SUPPORT, GROUP_SYMMETRY
 from .kernels.membrane import MIRROR_FIRST, MIRROR_LAST, MIRROR_NONE
 from .mesh.bubble import BubbleGeometry, build_bubble_geometry
 from .mesh.fingertip import LAYER_NAMES, build_fingertip_mesh
-from .scene import LinearElastic, MooneyRivlin, Scene
+from .mesh.imported import read_fingertip_mesh
+from .scene import LinearElastic, MooneyRivlin, Scene, mesh_tags
 
 _CORNERS = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
 _GAUSS = _CORNERS / np.sqrt(3.0)
@@ -122,10 +123,13 @@ class SolidPart:
     elem_depth: np.ndarray  # (E,) m
 
 
-def fingertip_part(ft, element_size: float, half: bool, lift: float) -> SolidPart:
-    """The layered fingertip mesh with its centre raised to y = `lift`."""
-    fm = build_fingertip_mesh(ft, element_size, half)
-    X = fm.node_X + np.array([0.0, lift])
+def fingertip_part(ft, element_size: float, half: bool, bottom: float) -> SolidPart:
+    """The layered fingertip mesh (built in, or from `ft.mesh_file`) with its lowest point at y = `bottom`."""
+    if ft.mesh_file is not None:
+        fm = read_fingertip_mesh(ft.mesh_file, ft.mesh_scale, half, ft.center_x, mesh_tags(ft))
+    else:
+        fm = build_fingertip_mesh(ft, element_size, half)
+    X = fm.node_X + np.array([0.0, bottom - fm.node_X[:, 1].min()])
     n = len(X)
     fixed = np.zeros((n, 2), bool)
     group = np.full(n, GROUP_FREE)
@@ -199,7 +203,7 @@ def build_model(scene: Scene) -> Model:
         + [0.0]
     )
     ft = scene.fingertip
-    solid = fingertip_part(ft, h, scene.half, top + ft.height / 2) if ft is not None else None
+    solid = fingertip_part(ft, h, scene.half, top) if ft is not None else None
     return assemble(
         solid,
         list(zip(geoms, scene.bubbles)),

@@ -101,7 +101,8 @@ class QuasiStaticRun:
         groups[:, 3] = dp0
         dev.put("group_params", groups)
         u = np.zeros((m.n_nodes, 2))
-        u[: m.n_finger_nodes, 1] = 10.0 * (s.fingertip.height if s.fingertip else 0.0)  # finger out of the way
+        finger_y = m.node_X[: m.n_finger_nodes, 1]
+        u[: m.n_finger_nodes, 1] = 10.0 * np.ptp(finger_y) if len(finger_y) else 0.0  # finger out of the way
         dev.put("node_u", u)
         dev.set_params(ELEMS=0, PROBE=0)
         stats = self._inflate_in(1, groups, dp0, self._save())

@@ -172,6 +172,18 @@ class Layers:
 
 
 @dataclass(frozen=True, kw_only=True)
+class MeshTags:
+    """Integer cell tags of the groups in `mesh_file` (for files without group names, e.g. a .vtu)."""
+
+    outer_skin: int = _f(..., "tag of the outer skin cells")
+    inner_skin: int = _f(..., "tag of the inner skin cells")
+    subcutaneous: int = _f(..., "tag of the subcutaneous cells")
+    nail: Optional[int] = _f(None, "tag of the nail cells (null: no nail)")
+    bone: int = _f(..., "tag of the bone line cells")
+    symmetry: Optional[int] = _f(None, "tag of the symmetry line cells (half models)")
+
+
+@dataclass(frozen=True, kw_only=True)
 class Fingertip:
     width: float = _f(16.0e-3, "outer ellipse width", "m", lo=0.0, lo_open=True)
     height: float = _f(14.0e-3, "outer ellipse height", "m", lo=0.0, lo_open=True)
@@ -179,6 +191,17 @@ class Fingertip:
     bone: Bone = _sub(Bone, "bone")
     nail: Nail = _sub(Nail, "nail")
     layers: Layers = _sub(Layers, "soft layers")
+    mesh_file: Optional[str] = _f(
+        None,
+        "the section from a mesh file instead of the built-in ellipses: gmsh .msh or .vtu (read by meshio), "
+        "path relative to the scene file; groups outer_skin, inner_skin, subcutaneous, nail (optional), bone and "
+        "(half models) symmetry name the cells; the geometry keys (width, height, bone, layer and nail thickness, "
+        "nail arc) must then be left out",
+    )
+    mesh_scale: float = _f(1.0, "metres per length unit of mesh_file (1.0e-3 for a mesh in mm)", lo=0.0, lo_open=True)
+    mesh_tags: Optional[MeshTags] = _f(
+        None, "cell tags of the groups in mesh_file (null: the file's group names, as in a gmsh .msh)"
+    )
 
 
 # ----------------------------------------------------------------------------- bubbles
@@ -610,8 +633,44 @@ def load_scene(path_or_dict: Union[str, Path, dict, Scene], overrides: list[str]
         data["name"] = Path(ctx).stem
     scene = _build_dataclass(Scene, data, ctx, "")
     scene = dataclasses.replace(scene, source=ctx)
+    if scene.fingertip is not None and scene.fingertip.mesh_file is not None:
+        scene = _resolve_mesh_file(scene, data["fingertip"], ctx)
     check_geometry(scene)
     return scene
+
+
+# keys of the built-in section that a mesh file replaces
+MESH_FILE_REPLACES = (
+    "width",
+    "height",
+    "bone",
+    "nail.thickness",
+    "nail.arc_deg",
+    "layers.outer_skin.thickness",
+    "layers.inner_skin.thickness",
+)
+
+
+def _resolve_mesh_file(scene: Scene, given: dict, ctx: str) -> Scene:
+    """Reject built-in geometry keys beside a mesh file (they would be silently unused) and make
+    the path absolute (relative to the scene file), so that sweep cases find it."""
+    for key in MESH_FILE_REPLACES:
+        node = given
+        for part in key.split("."):
+            node = node.get(part) if isinstance(node, dict) else None
+        if node is not None:
+            _fail(ctx, f"fingertip.{key}", "not used with fingertip.mesh_file (the mesh gives the geometry); remove it")
+    ft = scene.fingertip
+    path = Path(ft.mesh_file).expanduser()
+    if not path.is_absolute():
+        path = (Path(ctx).parent if ctx != "<dict>" else Path.cwd()) / path
+    return dataclasses.replace(scene, fingertip=dataclasses.replace(ft, mesh_file=str(path.resolve())))
+
+
+def mesh_tags(ft: Fingertip) -> dict | None:
+    return (
+        None if ft.mesh_tags is None else {k: v for k, v in dataclasses.asdict(ft.mesh_tags).items() if v is not None}
+    )
 
 
 def check_geometry(scene: Scene) -> None:
@@ -619,7 +678,14 @@ def check_geometry(scene: Scene) -> None:
     ctx = scene.source
     ft = scene.fingertip
     h = scene.mesh.element_size
-    if ft is not None:
+    if ft is not None and ft.mesh_file is not None:
+        from .mesh.imported import MeshFileError, read_fingertip_mesh
+
+        try:
+            read_fingertip_mesh(ft.mesh_file, ft.mesh_scale, scene.half, ft.center_x, mesh_tags(ft))
+        except MeshFileError as exc:
+            _fail(ctx, "fingertip.mesh_file", str(exc))
+    elif ft is not None:
         a, b = ft.width / 2, ft.height / 2
         skin = ft.layers.outer_skin.thickness + ft.layers.inner_skin.thickness
         rmin = min(a * a / b, b * b / a)  # smallest radius of curvature of the outer ellipse
@@ -646,8 +712,8 @@ def check_geometry(scene: Scene) -> None:
             )
         if h > ft.height / 8:
             _fail(ctx, "mesh.element_size", f"expected <= fingertip.height/8 = {ft.height / 8:g} m, got {h:g}")
-        if ft is not None and scene.probe is not None:
-            _fail(ctx, "probe", "a probe replaces the fingertip: set fingertip: null")
+    if ft is not None and scene.probe is not None:
+        _fail(ctx, "probe", "a probe replaces the fingertip: set fingertip: null")
     if scene.half:
         if ft is not None and ft.center_x != 0.0:
             _fail(ctx, "fingertip.center_x", "expected 0 with symmetry: half (the symmetry line is x = 0)")
