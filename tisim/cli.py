@@ -1,20 +1,23 @@
 """Command line: `tisim run | sweep | optimize | reproduce | validate | schema` (see `tisim --help`).
 
-Exit codes: 0 converged, 2 bad input (one line naming file, key and
-expectation), 3 numerical failure or no convergence (outputs up to the last
-converged increment are written and marked `converged: false`).
+Exit codes: 0 converged, 1 internal error (one line; the traceback with --debug),
+2 bad input (one line naming file, key and expectation; nothing written),
+3 numerical failure or no convergence (outputs up to the last converged increment
+are written and marked `converged: false`), 130 interrupted by SIGINT/SIGTERM
+(the same, with `complete: false`).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 from pathlib import Path
 
 from . import __version__
 
-EXIT_OK, EXIT_INPUT, EXIT_NUMERICAL = 0, 2, 3
+EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_NUMERICAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 EPILOG = """examples:
   tisim run scenes/single_bubble.yaml
@@ -27,7 +30,8 @@ EPILOG = """examples:
   tisim validate scenes/*.yaml
   tisim schema > docs/scene.schema.json
 
-exit codes: 0 ok, 2 bad input, 3 numerical failure or no convergence"""
+exit codes: 0 ok, 1 internal error (a bug: rerun with --debug), 2 bad input, 3 numerical failure or
+no convergence, 130 interrupted (SIGINT/SIGTERM; partial output marked incomplete)"""
 
 
 VERBOSE_HELP = "log the convergence history of every increment to stderr (this process's runs)"
@@ -41,6 +45,7 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--version", action="version", version=f"tisim {__version__}")
+    p.add_argument("--debug", action="store_true", help="show the Python traceback of any error")
     sub = p.add_subparsers(dest="command", required=True)
     run = sub.add_parser(
         "run",
@@ -60,6 +65,8 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument("-q", "--quiet", action="store_true", help="print only the final summary line")
     run.add_argument("-v", "--verbose", action="store_true", help=VERBOSE_HELP)
+    run.add_argument("--force", action="store_true", help="write into an output folder that is not empty")
+    _debug(run)
 
     sw = sub.add_parser("sweep", help="run a grid over scene keys in parallel; writes sweep.csv and overlays")
     sw.add_argument("scene", help="scene YAML file")
@@ -102,6 +109,8 @@ def _parser() -> argparse.ArgumentParser:
     )
     rp.add_argument("-q", "--quiet", action="store_true", help="print only the final lines")
     rp.add_argument("-v", "--verbose", action="store_true", help=VERBOSE_HELP)
+    rp.add_argument("--force", action="store_true", help="replace case folders that hold a different run")
+    _debug(rp)
 
     va = sub.add_parser("validate", help="check scene files against the schema without running them")
     va.add_argument("scenes", nargs="+", help="scene YAML files")
@@ -130,9 +139,21 @@ def _common(sp) -> None:
     )
     sp.add_argument("-q", "--quiet", action="store_true", help="print only the final lines")
     sp.add_argument("-v", "--verbose", action="store_true", help=VERBOSE_HELP)
+    sp.add_argument(
+        "--force",
+        action="store_true",
+        help="replace case folders that hold a different run (default: refuse; complete matching cases are reused)",
+    )
+    _debug(sp)
+
+
+def _debug(sp) -> None:
+    sp.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show the traceback of any error")
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Entry point of the `tisim` command: parse `argv` (default: sys.argv[1:]), run the subcommand and
+    return its exit code (listed in the module docstring); errors are one `error:` line unless --debug."""
     args = _parser().parse_args(argv)
     from .scene import SceneError
 
@@ -141,6 +162,7 @@ def main(argv: list[str] | None = None) -> int:
 
         logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
 
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         commands = {
             "run": _run,
@@ -152,8 +174,28 @@ def main(argv: list[str] | None = None) -> int:
         }
         return commands[args.command](args)
     except SceneError as exc:
+        if getattr(args, "debug", False):
+            raise
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
+    except KeyboardInterrupt:
+        print("interrupted: stopped by SIGINT/SIGTERM; rerun the same command to finish", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # a bug, not bad input: one line unless --debug
+        if getattr(args, "debug", False):
+            raise
+        print(
+            f"error: internal error ({type(exc).__name__}: {exc}); rerun with --debug for the traceback",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _terminate(signum, frame):
+    """SIGTERM stops like Ctrl-C: runs keep their converged increments and mark the output incomplete."""
+    raise KeyboardInterrupt
 
 
 def _say(args):
@@ -174,7 +216,14 @@ def _sweep(args) -> int:
     n_cases = math.prod(len(v) for _, v in params)
     with Progress(n_cases, "sweep", args.quiet, unit="case") as bar:
         res = sweep(
-            args.scene, params, out, args.jobs, args.overrides, case_reporter(bar.say, bar.step), args.scheduler
+            args.scene,
+            params,
+            out,
+            args.jobs,
+            args.overrides,
+            case_reporter(bar.say, bar.step),
+            args.scheduler,
+            force=args.force,
         )
     failed = [c.case.name for c in res.cases if not c.converged]
     print(
@@ -207,6 +256,7 @@ def _optimize(args) -> int:
         jobs=args.jobs,
         overrides=args.overrides,
         progress=case_reporter(_say(args)),
+        force=args.force,
     )
     print(f"optimize: {res.describe()} -> {out / 'optimize.json'}")
     if res.failed:
@@ -224,7 +274,13 @@ def _reproduce(args) -> int:
     try:
         with Progress(None, "reproduce", args.quiet, unit="run") as bar:  # the search decides the run count
             data = reproduce(
-                args.outdir, quick=args.quick, jobs=args.jobs, scene_dir=args.scenes, progress=bar.say, tick=bar.step
+                args.outdir,
+                quick=args.quick,
+                jobs=args.jobs,
+                scene_dir=args.scenes,
+                progress=bar.say,
+                tick=bar.step,
+                force=args.force,
             )
     except ReproductionError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -261,10 +317,12 @@ def _schema(args) -> int:
 
 
 def _run(args) -> int:
-    from .scene import load_scene
+    from .scene import SceneError, load_scene
 
     scene = load_scene(args.scene, args.overrides)
     outdir = Path(args.outdir) if args.outdir else Path("out") / scene.name
+    if outdir.exists() and (not outdir.is_dir() or any(outdir.iterdir())) and not args.force:
+        raise SceneError(f"{outdir}: output folder exists and is not empty; use --force to overwrite or -o elsewhere")
     if scene.loading.type == "vibration":
         return _run_vibration(args, scene, outdir)
     from .progress import Progress
@@ -283,6 +341,9 @@ def _run(args) -> int:
     with bar:
         result = simulate(scene, progress=progress)
     result.write(outdir)
+    if not result.summary["complete"]:
+        print(f"interrupted: {result.failure}; partial output in {outdir} (complete: false)", file=sys.stderr)
+        return EXIT_INTERRUPTED
     s = result.summary
     print(
         f"{scene.name}: F(d = {s['max_displacement_m'] * 1e3:.3g} mm) = {s['force_at_max_displacement_N_per_m']:.4g} "

@@ -55,6 +55,7 @@ def tangent_stiffness_at_force(d: np.ndarray, F: np.ndarray, force: float) -> fl
 
 
 def stiffness(d: np.ndarray, F: np.ndarray, kind: str = "secant", at_force: float | None = None) -> float:
+    """Contact stiffness of a curve in N/m^2: `secant` F(d_max)/d_max, or `tangent` dF/dd at `at_force` (N/m)."""
     if kind == "secant":
         return secant_stiffness(d, F)
     if kind == "tangent":

@@ -85,6 +85,9 @@ _ALWAYS_F64 = {
 
 
 class DeviceArrays:
+    """The Taichi ndarrays of one model: its mesh arrays and zeroed solver state, keyed by kernel argument
+    name; float arrays in the run's precision (`f64` or `f32`; positions and a few others always f64)."""
+
     def __init__(self, model: Model, precision: str):
         self.model = model
         self.np_fp = np.float64 if precision == "f64" else np.float32
@@ -143,6 +146,7 @@ class DeviceArrays:
         self.put("elem_visc_Q", np.zeros((e, 4, t, 3)))
 
     def get(self, name: str) -> np.ndarray:
+        """Download array `name` to numpy as float64 (the `diag` buffer as stored)."""
         return self.arrays[name].to_numpy().astype(np.float64) if name != "diag" else self.arrays[name].to_numpy()
 
     def set_params(self, **kw) -> None:

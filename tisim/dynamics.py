@@ -145,6 +145,7 @@ class DynamicStepper:
         self.steps = 0
 
     def put_table(self, table: np.ndarray) -> None:
+        """Upload the plate displacement table (m, one entry per step) that the kernels read as `plate_motion`."""
         self.dev.put("plate_motion", np.asarray(table, float))
 
     def advance(self, table: np.ndarray) -> np.ndarray:

@@ -110,6 +110,8 @@ def plot_shapes(path, family: dict, titles: dict) -> None:
 
 
 def plot_families(path, family: dict, titles: dict, reference_force: float) -> None:
+    """Fig. 4: force (N/m) against bone displacement (mm), one panel per setup and one curve per initial
+    pressure, with the reference force (N/m) drawn as a dotted line."""
     plt = _plt()
     fig, axes = plt.subplots(1, len(family), figsize=(5.5 * len(family), 4.2), dpi=120, sharey=True)
     for ax, (name, cases) in zip(np.atleast_1d(axes), family.items()):
@@ -127,6 +129,8 @@ def plot_families(path, family: dict, titles: dict, reference_force: float) -> N
 
 
 def plot_stiffness(path, optimum: dict, study_min: dict) -> None:
+    """Secant stiffness (N/m^2) against initial pressure dp0/p_at for each setup's search (`OptimizeResult`):
+    the study's pressures, the search points and the minimum, beside the study's minimum (dashed)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.0, 4.4), dpi=120)
     for i, (name, o) in enumerate(optimum.items()):
@@ -220,6 +224,7 @@ def plot_maps(path, states: list, peaks_of: list, force: float, title: str) -> N
 
 
 def write_all(out, data, family, optimum, states, reference_force) -> None:
+    """Write every figure of `tisim reproduce` (listed in the module docstring) into the folder `out`."""
     titles = {"single": "single bubble", "double": "double bubble (half model, mirrored)"}
     plot_shapes(out / "fig3_shapes.png", family, titles)
     plot_families(out / "fig4_force_displacement.png", family, titles, reference_force)

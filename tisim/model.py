@@ -89,21 +89,26 @@ class Model:
 
     @property
     def n_nodes(self) -> int:
+        """Number of nodes N (fingertip and membranes)."""
         return len(self.node_X)
 
     @property
     def n_elems(self) -> int:
+        """Number of solid quad elements E."""
         return len(self.elem_nodes)
 
     @property
     def n_cells(self) -> int:
+        """Number of gas cells C (one per bubble)."""
         return len(self.cell_seg_range)
 
     @property
     def has_solid(self) -> bool:
+        """True if the model has a fingertip mesh (False with `fingertip: null`, e.g. a rigid probe instead)."""
         return self.n_finger_nodes > 0
 
     def bubble_nodes(self, i: int) -> np.ndarray:
+        """Global node indices of bubble `i`'s membrane, in chain order."""
         return self.bubble_node_start[i] + np.arange(len(self.bubbles[i].node_X))
 
 
@@ -183,6 +188,7 @@ def element_geometry(X: np.ndarray, quads: np.ndarray):
 
 
 def turning_angle(xa, xb, xc):
+    """Signed angle (rad, counter-clockwise positive) from segment xa->xb to xb->xc, for (..., 2) arrays."""
     e1, e2 = xb - xa, xc - xb
     return np.arctan2(e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0], np.sum(e1 * e2, axis=-1))
 

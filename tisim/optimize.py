@@ -40,6 +40,9 @@ class Evaluation:
 
 @dataclass
 class OptimizeResult:
+    """Outcome of `minimize_stiffness`: every evaluated value of `param` over [lo, hi] with its stiffness
+    (N/m^2), the search rounds, and the best value with its bracket."""
+
     param: str
     lo: float
     hi: float
@@ -56,11 +59,14 @@ class OptimizeResult:
 
     @property
     def best(self) -> Evaluation | None:
+        """The converged evaluation with the lowest stiffness (None if no run converged)."""
         ok = [e for e in self.evaluations if np.isfinite(e.stiffness)]
         return min(ok, key=lambda e: e.stiffness) if ok else None
 
     @property
     def bracket(self) -> tuple[float, float]:
+        """(x_a, x_c): the converged sampled values either side of the best one (the best itself at a
+        bound of the samples); (lo, hi) if no run converged."""
         if not self.found:
             return self.lo, self.hi
         xs = [e.x for e in self.evaluations if np.isfinite(e.stiffness)]
@@ -69,6 +75,7 @@ class OptimizeResult:
 
     @property
     def converged(self) -> bool:
+        """The search met its tolerance: both bracket ends within `tol` of the best value."""
         if not self.found:
             return False
         a, c = self.bracket
@@ -77,6 +84,7 @@ class OptimizeResult:
 
     @property
     def at_bound(self) -> bool:
+        """The best value is `lo` or `hi`: the minimum may lie outside the searched range."""
         return self.found and self.best.x in (self.lo, self.hi)
 
     @property
@@ -90,9 +98,11 @@ class OptimizeResult:
 
     @property
     def failed(self) -> list:
+        """The evaluations whose run did not converge (nan stiffness)."""
         return [e for e in self.evaluations if not np.isfinite(e.stiffness)]
 
     def describe(self) -> str:
+        """One line: the best value and stiffness, bracket, tolerance, runs and rounds, and any warnings."""
         failed = f"; {len(self.failed)} runs did not converge" if self.failed else ""
         if not self.found:
             return f"{self.param}: no run converged ({len(self.evaluations)} runs; see cases/*/summary.json)"
@@ -108,6 +118,7 @@ class OptimizeResult:
         )
 
     def to_dict(self) -> dict:
+        """JSON-ready record of the search (what optimize.json holds), including every evaluation."""
         a, c = self.bracket
         return {
             "param": self.param,
@@ -136,6 +147,7 @@ class OptimizeResult:
 
 
 def case_stiffness(case: CaseResult, kind: str, at_force: float | None) -> float:
+    """The case's secant or tangent (at `at_force`, N/m) stiffness in N/m^2; nan if its run did not converge."""
     if not case.converged:
         return float("nan")
     return stiffness(case.displacement, case.force, kind, at_force)
@@ -156,6 +168,7 @@ def minimize_stiffness(
     overrides=(),
     known: list[tuple[float, CaseResult]] = (),
     progress=None,
+    force: bool = False,
 ) -> OptimizeResult:
     """Bracketing search (module docstring). The first round runs `initial` (default:
     `points` equally spaced values over [lo, hi]); `known` are (value, CaseResult) pairs
@@ -173,9 +186,9 @@ def minimize_stiffness(
         res.evaluations.append(Evaluation(float(x), case_stiffness(c, kind, at_force), c, 0))
     if not res.evaluations:
         first = list(np.linspace(lo, hi, max(points, 3))) if initial is None else list(initial)
-        _evaluate(res, first, scene, overrides, outdir, jobs, 0, progress)
+        _evaluate(res, first, scene, overrides, outdir, jobs, 0, progress, force)
     while not _settled(res) and res.rounds < MAX_ROUNDS:
-        if not _evaluate(res, _next_points(res), scene, overrides, outdir, jobs, res.rounds + 1, progress):
+        if not _evaluate(res, _next_points(res), scene, overrides, outdir, jobs, res.rounds + 1, progress, force):
             break  # every next point already ran (and failed): the search cannot narrow further
         res.rounds += 1
     write_outputs(res, outdir)
@@ -200,7 +213,7 @@ def _next_points(res: OptimizeResult) -> list[float]:
     return [(a + b) / 2, (b + c) / 2]
 
 
-def _evaluate(res, xs, scene, overrides, outdir, jobs, rnd, progress) -> int:
+def _evaluate(res, xs, scene, overrides, outdir, jobs, rnd, progress, force=False) -> int:
     """Run the values not yet run; returns how many were new."""
     seen = {round(e.x, 12) for e in res.evaluations}
     xs = [float(x) for x in xs if round(float(x), 12) not in seen]
@@ -214,13 +227,14 @@ def _evaluate(res, xs, scene, overrides, outdir, jobs, rnd, progress) -> int:
         )
         for i, x in enumerate(xs)
     ]
-    for x, c in zip(xs, run_cases(cases, outdir / "cases", jobs, progress)):
+    for x, c in zip(xs, run_cases(cases, outdir / "cases", jobs, progress, force=force)):
         res.evaluations.append(Evaluation(x, case_stiffness(c, res.kind, res.at_force), c, rnd))
     res.evaluations.sort(key=lambda e: e.x)
     return len(xs)
 
 
 def write_outputs(res: OptimizeResult, outdir: Path) -> None:
+    """Write optimize.csv (one row per evaluation), optimize.json (`to_dict`) and optimize.png to `outdir`."""
     outdir.mkdir(parents=True, exist_ok=True)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
@@ -233,12 +247,15 @@ def write_outputs(res: OptimizeResult, outdir: Path) -> None:
 
 
 def stiffness_label(kind: str, at_force: float | None) -> str:
+    """Axis label naming the stiffness measure (secant, or tangent at `at_force`), with its unit."""
     if kind == "tangent":
         return f"tangent stiffness dF/dd at F = {at_force:g} N/m [N/m$^2$]"
     return "secant stiffness F(d_max)/d_max [N/m$^2$]"
 
 
 def plot_search(res: OptimizeResult, path) -> None:
+    """Plot stiffness against the parameter for every converged run (coloured by round), star the minimum
+    and mark runs that did not converge; saved as a PNG at `path`."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -10,6 +10,9 @@ import sys
 
 
 class Progress:
+    """A progress bar of `total` steps (a tqdm bar on a terminal, nothing otherwise) plus `say` for
+    status lines; a context manager that closes the bar on exit."""
+
     def __init__(self, total: int | None, desc: str, quiet: bool = False, unit: str = "step"):
         self.quiet = quiet
         self.bar = None
@@ -25,6 +28,7 @@ class Progress:
             )
 
     def say(self, msg: str) -> None:
+        """Print one line to stdout without breaking the bar (nothing when quiet)."""
         if self.quiet:
             return
         if self.bar is not None:
@@ -33,10 +37,12 @@ class Progress:
             print(msg, flush=True)
 
     def step(self, n: int = 1) -> None:
+        """Advance the bar by `n` steps."""
         if self.bar is not None:
             self.bar.update(n)
 
     def close(self) -> None:
+        """Remove the bar from the terminal; safe to call more than once."""
         if self.bar is not None:
             self.bar.close()
             self.bar = None

@@ -61,6 +61,9 @@ def held_force(model, diag: np.ndarray) -> float:
 
 
 class QuasiStaticRun:
+    """State of one quasi-static run on the device: the stages (inflate, place, load) and the converged
+    rows and frames they record, turned into a `Result` at the end."""
+
     def __init__(self, scene: Scene, model: Model, dev: DeviceArrays, progress: Progress):
         self.scene, self.model, self.dev, self.progress = scene, model, dev, progress
         m, s = model, scene
@@ -73,6 +76,7 @@ class QuasiStaticRun:
         self.total_steps = 0
         self.inflation_steps = 0
         self.converged = True
+        self.interrupted = False
         self.failure = ""
         self.u_touch = np.zeros((m.n_nodes, 2))
         self.inflated_area = np.zeros(m.n_cells)
@@ -83,6 +87,8 @@ class QuasiStaticRun:
 
     # ------------------------------------------------------------------ stages
     def execute(self) -> None:
+        """Run inflation, placement and loading; a `NumericalFailure` stops the run with `converged` False
+        and `failure` set, keeping what converged so far."""
         try:
             self.inflate()
             self.place()
@@ -90,8 +96,17 @@ class QuasiStaticRun:
         except NumericalFailure as exc:
             self.converged = False
             self.failure = str(exc)
+        except KeyboardInterrupt:  # Ctrl-C, or SIGTERM through the CLI's handler: keep what converged
+            self.converged = False
+            self.interrupted = True
+            self.failure = (
+                f"interrupted (SIGINT/SIGTERM) after {max(len(self.rows) - 1, 0)} converged increments; "
+                "the output is incomplete: rerun to finish"
+            )
 
     def inflate(self) -> None:
+        """Stage 1: inflate every gas cell to dp0 = initial_pressure_ratio * p_at (Pa) with the fingertip lifted
+        out of the way, then fix each cell's (or group's) gas amount for the isentropic law."""
         m, s, dev = self.model, self.scene, self.dev
         if m.n_cells == 0:
             return
@@ -171,6 +186,8 @@ class QuasiStaticRun:
         self.u_touch = u.copy()
 
     def load(self) -> None:
+        """Stage 2: move the bone (or probe) down in `loading.increments` equal steps to `loading.max_displacement`
+        (m), recording each converged increment; stops at the first increment that fails."""
         m, s, dev = self.model, self.scene, self.dev
         has_loading = m.has_solid or s.probe is not None
         n_inc = s.loading.increments if has_loading else 0
@@ -209,6 +226,11 @@ class QuasiStaticRun:
         if not stats.converged:
             self.converged = False
             self.failure = self._not_converged(label, stats)
+            return None, stats.steps
+        too_deep = self.relax.penetration_failure(stats.diag, label, self.scene.contact)
+        if too_deep:
+            self.converged = False
+            self.failure = too_deep
             return None, stats.steps
         self.reached.append((target, self.dev.get("node_u")))
         return stats, stats.steps
@@ -298,4 +320,5 @@ class QuasiStaticRun:
         return out
 
     def result(self, wall_time: float, arch: str) -> Result:
+        """The run's `Result` (history, summary with `wall_time` in s and the Taichi `arch`, frames)."""
         return Result.from_run(self, wall_time, arch)

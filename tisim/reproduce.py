@@ -89,7 +89,9 @@ def find_scene_dir(scene_dir=None) -> Path:
     )
 
 
-def reproduce(outdir, quick: bool = False, jobs: int | None = None, scene_dir=None, progress=None, tick=None) -> dict:
+def reproduce(
+    outdir, quick: bool = False, jobs: int | None = None, scene_dir=None, progress=None, tick=None, force=False
+) -> dict:
     """Run the whole reproduction into `outdir`; returns the reproduction.json content."""
     t0 = time.perf_counter()
     res = RESOLUTIONS["quick" if quick else "full"]
@@ -104,7 +106,7 @@ def reproduce(outdir, quick: bool = False, jobs: int | None = None, scene_dir=No
         for p in s.pressures
     ]
     say(f"curves: {len(cases)} runs")
-    curves = run_cases(cases, out / "curves", jobs, case_reporter(say, tick))
+    curves = run_cases(cases, out / "curves", jobs, case_reporter(say, tick), force=force)
     _require_converged(curves)
     family = {s.name: [c for c in curves if c.case.name.startswith(s.name + "_")] for s in SETUPS}
 
@@ -123,13 +125,14 @@ def reproduce(outdir, quick: bool = False, jobs: int | None = None, scene_dir=No
             overrides=res.overrides,
             known=list(zip(s.pressures, family[s.name])),
             progress=case_reporter(say, tick),
+            force=force,
         )
         say("  " + optimum[s.name].describe())
         if not optimum[s.name].found:
             raise ReproductionError(f"{s.name}: {optimum[s.name].describe()}")
 
     # 3. fields at the reference force
-    states = _reference_states(out, sdir, res, optimum, jobs, say, tick)
+    states = _reference_states(out, sdir, res, optimum, jobs, say, tick, force)
 
     # 4. outputs
     data = _collect(res, family, optimum, states, time.perf_counter() - t0)
@@ -174,7 +177,7 @@ def _require_converged(cases) -> None:
         )
 
 
-def _reference_states(out, sdir, res, optimum, jobs, say, tick=None) -> list[ReferenceState]:
+def _reference_states(out, sdir, res, optimum, jobs, say, tick=None, force=False) -> list[ReferenceState]:
     wanted = []  # (setup, pressure, role, CaseResult)
     for s in SETUPS:
         opt = optimum[s.name]
@@ -203,7 +206,7 @@ def _reference_states(out, sdir, res, optimum, jobs, say, tick=None) -> list[Ref
             )
     if reruns:
         say(f"reference force: {len(reruns)} curves rerun beyond 3 mm to reach {REFERENCE_FORCE:g} N/m")
-    ext_runs = run_cases(reruns, out / "reference", jobs, case_reporter(say, tick)) if reruns else []
+    ext_runs = run_cases(reruns, out / "reference", jobs, case_reporter(say, tick), force=force) if reruns else []
     _require_converged(ext_runs)
     extended = {r.case.name.split("_to_")[0]: r for r in ext_runs}
     states = []
@@ -565,6 +568,8 @@ def _area_growth(setup: dict, p: float) -> float:
 
 
 def report_markdown(data) -> str:
+    """report.md from the reproduction record (`reproduction.json`'s data): the study's claims with our values
+    and verdicts, stiffness against pressure, the optimum searches, the peak volumetric strains, the figures."""
     S, D = data["setups"]["single"], data["setups"]["double"]
     lines = [
         "# Reproduction of the air-cushioned glove study",

@@ -30,10 +30,12 @@ class CurveAccess:
 
     @property
     def displacement(self) -> np.ndarray:
+        """(K,) m: bone displacement of each converged increment."""
         return self.history["displacement_m"]
 
     @property
     def force(self) -> np.ndarray:
+        """(K,) N/m (per unit depth): contact force of each converged increment."""
         return self.history["force_N_per_m"]
 
 
@@ -74,6 +76,7 @@ class Result(CurveAccess):
         )
 
     def node_positions(self, frame: int = -1) -> np.ndarray:
+        """(N, 2) m: deformed node positions at increment `frame` (default: the last)."""
         return self.model.node_X + self.frames_u[frame]
 
     def volumetric_strain(self, frame: int = -1) -> np.ndarray:
@@ -81,6 +84,7 @@ class Result(CurveAccess):
         return self.frames_J[frame] - 1.0
 
     def fields(self) -> "Fields":
+        """The mesh and per-increment fields of this run as a `Fields` (what fields.npz holds)."""
         m = self.model
         return Fields(
             node_X=m.node_X,
@@ -104,6 +108,7 @@ class Result(CurveAccess):
         PNG into `outdir`."""
         out = Path(outdir)
         out.mkdir(parents=True, exist_ok=True)
+        (out / "summary.json").unlink(missing_ok=True)  # a stale summary would mark a half-rewritten folder complete
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(self.columns)
@@ -141,6 +146,7 @@ class Fields:
     u_touch: np.ndarray  # (N, 2) m: displacements after inflation and placement
 
     def save(self, path) -> None:
+        """Write every field to the compressed .npz `path`, atomically (temporary name, then rename)."""
         path = Path(path)
         tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
         with open(tmp, "wb") as fh:
@@ -168,6 +174,7 @@ class Fields:
 
 
 def load_fields(outdir) -> Fields:
+    """Read back the `Fields` a run wrote to `outdir`/fields.npz."""
     return Fields.load(Path(outdir) / "fields.npz")
 
 
@@ -184,6 +191,7 @@ def _json_default(o):
 
 
 def atomic_write_text(path: Path, text: str) -> None:
+    """Write `text` to `path` under a temporary name and rename it into place, so a reader never sees half a file."""
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     tmp.write_text(text)
     os.replace(tmp, path)
@@ -228,6 +236,7 @@ def _summary(run, history: dict, wall_time: float, arch: str) -> dict:
         "tisim_version": __version__,
         "scene": s.name,
         "converged": bool(run.converged),
+        "complete": not run.interrupted,  # false: stopped by SIGINT/SIGTERM; resumed sweeps rerun it
         "failure": run.failure,
         "increments_converged": int(max(len(d) - 1, 0)),
         "max_displacement_m": d_max,
@@ -261,6 +270,8 @@ def _summary(run, history: dict, wall_time: float, arch: str) -> dict:
 
 
 def plot_force_displacement(results: list, path, title: str = "", labels: list | None = None) -> None:
+    """Plot the force (N/m) against bone displacement (mm) of one or more results into one PNG at `path`;
+    curves are labelled by `labels` or else by their initial pressure ratio dp0/p_at."""
     import matplotlib
 
     matplotlib.use("Agg")

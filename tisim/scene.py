@@ -32,6 +32,8 @@ def spec(
     lo_open: bool = False,
     hi_open: bool = False,
 ) -> dict:
+    """Field metadata: description, SI unit and optional bounds (open or closed), read by the
+    validator and the JSON schema."""
     return {"doc": doc, "unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open}
 
 
@@ -68,10 +70,12 @@ class MooneyRivlin:
 
     @property
     def shear_modulus(self) -> float:
+        """Small-strain shear modulus mu = 2 (c10 + c01), Pa."""
         return 2.0 * (self.c10 + self.c01)
 
     @property
     def bulk(self) -> float:
+        """Bulk modulus K, Pa: `bulk_modulus` if given, else from mu and `poisson_ratio` (0.49 if neither)."""
         if self.bulk_modulus is not None:
             return self.bulk_modulus
         nu = 0.49 if self.poisson_ratio is None else self.poisson_ratio
@@ -79,6 +83,7 @@ class MooneyRivlin:
 
     @property
     def youngs_modulus(self) -> float:
+        """Small-strain Young's modulus E = 9 K mu / (3 K + mu), Pa."""
         mu, k = self.shear_modulus, self.bulk
         return 9.0 * k * mu / (3.0 * k + mu)
 
@@ -95,15 +100,18 @@ class LinearElastic:
 
     @property
     def shear_modulus(self) -> float:
+        """Shear modulus mu = E / (2 (1 + nu)), Pa."""
         return self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
 
     @property
     def lame_lambda(self) -> float:
+        """First Lame parameter lambda = E nu / ((1 + nu)(1 - 2 nu)), Pa."""
         e, nu = self.youngs_modulus, self.poisson_ratio
         return e * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
 
     @property
     def bulk(self) -> float:
+        """Bulk modulus K = E / (3 (1 - 2 nu)), Pa."""
         e, nu = self.youngs_modulus, self.poisson_ratio
         return e / (3.0 * (1.0 - 2.0 * nu))
 
@@ -245,6 +253,15 @@ class Contact:
     penalty_scale: float = _f(10.0, "penalty = scale * E'_stiffer / element_size", "", lo=0.0, lo_open=True)
     search_interval: int = _f(10, "steps between global contact searches", "", lo=1)
     normals: Literal["smoothed", "segment"] = "smoothed"  # surface-to-surface normals, kernels/contact.py
+    max_penetration: float = _f(
+        0.5,
+        "a converged state with a contact deeper than this fraction of mesh.element_size stops the run "
+        "(exit 3; contacts deeper than one element are lost)",
+        "",
+        lo=0.0,
+        hi=1.0,
+        lo_open=True,
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -384,6 +401,7 @@ class Scene:
 
     @property
     def half(self) -> bool:
+        """True for a half model (`symmetry: half`): only x >= 0 is meshed, x = 0 is a symmetry line."""
         return self.symmetry == "half"
 
 
@@ -412,6 +430,8 @@ _Loader.add_implicit_resolver(
 
 
 def parse_yaml(text: str, source: str = "<string>") -> Any:
+    """Parse YAML text (1e-3 style numbers read as floats); a syntax error becomes a one-line
+    `SceneError` naming `source` and the line."""
     try:
         return yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as exc:
@@ -668,6 +688,8 @@ def _resolve_mesh_file(scene: Scene, given: dict, ctx: str) -> Scene:
 
 
 def mesh_tags(ft: Fingertip) -> dict | None:
+    """The fingertip's `mesh_tags` as {group: cell tag} without unset groups, or None to use
+    the mesh file's own group names."""
     return (
         None if ft.mesh_tags is None else {k: v for k, v in dataclasses.asdict(ft.mesh_tags).items() if v is not None}
     )

@@ -96,6 +96,7 @@ def _object(cls, defs: dict) -> None:
 
 
 def json_schema() -> dict:
+    """The scene schema as a dict: the `Scene` object at the top, nested dataclasses and materials in `$defs`."""
     defs: dict = {}
     for cls in (S.MooneyRivlin, S.LinearElastic):
         _object(cls, defs)
@@ -111,4 +112,5 @@ def json_schema() -> dict:
 
 
 def schema_text() -> str:
+    """`json_schema()` as indented JSON text with a trailing newline (what `tisim schema` prints)."""
     return json.dumps(json_schema(), indent=2) + "\n"

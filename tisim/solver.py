@@ -145,6 +145,8 @@ class Relaxation:
 
     # -- masses
     def update_masses(self) -> None:
+        """Set fictitious nodal masses from the Gershgorin bound of the current tangent stiffness
+        (m_i = mass_safety * k_i / 4), so that the unit pseudo-time step stays stable."""
         dev = self.dev
         evaluate(dev)  # current areas, pressures and contact candidates
         dev.call(K.stiffness_bound)
@@ -165,6 +167,9 @@ class Relaxation:
 
     # -- one increment
     def solve(self, context: str) -> IncrementStats:
+        """Relax the current state from rest to equilibrium (residual, kinetic energy and force balance within
+        tolerance); the `IncrementStats` say converged False if `max_steps` ran out first. `NumericalFailure`
+        (naming `context`) if the state breaks down."""
         spec, dev = self.spec, self.dev
         self.reset_motion()
         self.update_masses()
@@ -251,11 +256,30 @@ class Relaxation:
                 )
             )
 
+    def penetration_failure(self, diag: np.ndarray, context: str, contact) -> str | None:
+        """The diagnostic for a converged state whose deepest contact exceeds
+        contact.max_penetration x mesh.element_size, else None."""
+        h = self.model.element_size
+        depth = float(diag[D.D_PENETRATION])
+        if depth <= contact.max_penetration * h:
+            return None
+        node = int(diag[D.D_PEN_NODE]) - 1
+        into = ("the plate", "the symmetry line", "the probe", "the skin", "a membrane")[int(diag[D.D_PEN_KIND])]
+        return (
+            f"penetration {depth:.3g} m ({depth / h:.2f} x mesh.element_size, limit contact.max_penetration = "
+            f"{contact.max_penetration:g}) at node {node} ({self.describe_node(node)}) into {into} during {context}, "
+            f"step {int(diag[D.D_STEPS])}; hint: raise contact.penalty_scale (now {contact.penalty_scale:g}) "
+            f"or refine mesh.element_size"
+        )
+
     def describe_node(self, node: int) -> str:
+        """Where node `node` is, for messages: fingertip or bubble i, and its reference position in mm."""
         m = self.model
+        X = m.node_X[node] * 1e3
+        where = f"reference position ({X[0]:.3g}, {X[1]:.3g}) mm"
         if node < m.n_finger_nodes:
-            return "fingertip"
+            return f"fingertip, {where}"
         for i, s in enumerate(m.bubble_node_start):
             if s <= node < s + len(m.bubbles[i].node_X):
-                return f"bubble {i}"
-        return "?"
+                return f"bubble {i}, {where}"
+        return where

@@ -67,11 +67,14 @@ class Case:
 
     @property
     def assignments(self) -> list[str]:
+        """All `key=value` strings for `load_scene`: the overrides first, then the swept params."""
         return list(self.overrides) + [f"{k}={v}" for k, v in self.params]
 
 
 @dataclass
 class CaseResult(CurveAccess):
+    """One finished case: its folder and the summary.json and history it wrote (or an earlier run left)."""
+
     case: Case
     outdir: Path
     summary: dict
@@ -80,21 +83,26 @@ class CaseResult(CurveAccess):
 
     @property
     def converged(self) -> bool:
+        """True if the case's run completed (summary.json "converged")."""
         return bool(self.summary["converged"])
 
     @property
     def vibration(self) -> bool:
+        """True for a vibration case (band values and spectra instead of a force-displacement curve)."""
         return self.summary.get("mode") == "vibration"
 
 
 @dataclass
 class SweepResult:
+    """A sweep's output folder, its parameter grid and the `CaseResult` of every case, in case order."""
+
     outdir: Path
     params: list  # [(key, [value text, ...]), ...]
     cases: list = field(default_factory=list)  # CaseResult, in case order
 
     @property
     def converged(self) -> bool:
+        """True if every case converged."""
         return all(c.converged for c in self.cases)
 
 
@@ -141,6 +149,7 @@ def parse_param(text: str, source: str = "--param") -> tuple[str, list[str]]:
 
 
 def case_name(index: int, params) -> str:
+    """Folder name of case `index`: zero-padded index, then `leaf=value` for each param, made file-name safe."""
     label = "_".join(f"{k.split('.')[-1]}={v}" for k, v in params)
     return f"{index:03d}_" + re.sub(r"[^A-Za-z0-9_.=+-]", "-", label)
 
@@ -157,6 +166,7 @@ def grid_cases(scene: SceneSource, params: list, overrides=()) -> list[Case]:
 
 
 def threads_per_case(jobs: int) -> int:
+    """Taichi CPU threads for each of `jobs` concurrent cases, sharing the machine's cores (at least 1)."""
     return max(1, (os.cpu_count() or 1) // jobs)
 
 
@@ -167,6 +177,7 @@ def run_cases(
     progress: Progress = None,
     resume: bool = True,
     scheduler: str | None = None,
+    force: bool = False,
 ) -> list[CaseResult]:
     """Validate every case (SceneError before anything runs), then run them in `jobs`
     worker processes (default: the number of cores), or with `scheduler` (a Dask
@@ -175,7 +186,8 @@ def run_cases(
     solver.threads itself. The output folder must be visible to the workers (a shared
     file system). With `resume`, a case whose folder already holds a complete run of the
     same scene is read back instead of rerun (interrupted sweeps continue where they
-    stopped)."""
+    stopped); a folder holding a complete run of anything else raises SceneError unless
+    `force`."""
     outdir = Path(outdir)
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(cases))) if cases else 1
     threads = 1 if scheduler else threads_per_case(jobs)
@@ -195,6 +207,11 @@ def run_cases(
             if progress:
                 progress(i + 1 - len(todo), len(cases), results[i])
         else:
+            if not force and holds_other_run(outdir / case.name):
+                raise SceneError(
+                    f"{outdir / case.name}: holds a complete run of another scene or tisim version; "
+                    "use --force to replace it, or another output folder"
+                )
             todo.append(i)
     if not todo:
         return results
@@ -210,10 +227,18 @@ def run_cases(
         _run_on_cluster(scheduler, args, first, finished)
         return results
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx) as pool:
+    pool = ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx)
+    try:
         futures = {pool.submit(_run_case, *a): i for i, a in args.items()}
         for done, fut in enumerate(as_completed(futures), first):
             finished(done, futures[fut], *fut.result())
+    except KeyboardInterrupt:
+        # stop now: the running cases leave folders without summary.json, which a rerun repeats
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
     return results
 
 
@@ -236,6 +261,16 @@ def _run_on_cluster(address: str, args: dict, first: int, finished) -> None:
             finished(done, futures[fut], *fut.result())
 
 
+def holds_other_run(case_dir: Path) -> bool:
+    """`case_dir` holds a complete run (summary.json, not interrupted) that `load_complete`
+    did not accept for this case: replacing it would destroy results."""
+    try:
+        summary = json.loads((case_dir / "summary.json").read_text())
+    except (OSError, ValueError):
+        return False  # nothing, or a run killed before its summary: safe to redo
+    return isinstance(summary, dict) and summary.get("complete", True) is not False
+
+
 def load_complete(case_dir: Path, scene) -> tuple[dict, dict] | None:
     """(summary, history) of a finished run of exactly this scene by this tisim version in
     `case_dir`, else None. summary.json is written last, so its presence marks a complete
@@ -245,6 +280,8 @@ def load_complete(case_dir: Path, scene) -> tuple[dict, dict] | None:
         vib = summary.get("mode") == "vibration"
         table, marker = ("spectrum.csv", "spectrum.csv") if vib else ("history.csv", "fields.npz")
         if summary.get("tisim_version") != __version__ or not (case_dir / marker).is_file():
+            return None
+        if summary.get("complete", True) is False:  # interrupted: rerun
             return None
         if json.dumps(summary["scene_parameters"], sort_keys=True) != json.dumps(
             json.loads(json.dumps(scene_to_dict(scene))), sort_keys=True
@@ -303,12 +340,19 @@ def _run_case(scene: SceneSource, assignments: list[str], outdir: str):
 
 
 def sweep(
-    scene: SceneSource, params: list, outdir, jobs: int | None = None, overrides=(), progress=None, scheduler=None
+    scene: SceneSource,
+    params: list,
+    outdir,
+    jobs: int | None = None,
+    overrides=(),
+    progress=None,
+    scheduler=None,
+    force: bool = False,
 ):
     """Run the grid over `params` ([(key, [values])]) and write sweep.csv and overlay plots;
     `scheduler`: a Dask distributed scheduler address to run the cases on (see run_cases)."""
     cases = grid_cases(scene, params, overrides)
-    results = run_cases(cases, outdir, jobs, progress, scheduler=scheduler)
+    results = run_cases(cases, outdir, jobs, progress, scheduler=scheduler, force=force)
     out = SweepResult(Path(outdir), params, results)
     write_table(out.outdir / "sweep.csv", results)
     plot_overlays(out)
@@ -316,6 +360,8 @@ def sweep(
 
 
 def table_rows(results: list[CaseResult]) -> tuple[list[str], list[list]]:
+    """(header, rows) of sweep.csv: one row per case with its swept values and summary columns
+    (per-cell columns suffixed _<cell>; band values for vibration sweeps) and the failure text."""
     keys = []
     for r in results:
         for k, _ in r.case.params:
@@ -347,6 +393,7 @@ def table_rows(results: list[CaseResult]) -> tuple[list[str], list[list]]:
 
 
 def write_table(path: Path, results: list[CaseResult]) -> None:
+    """Write `table_rows(results)` as CSV to `path` (sweep.csv), atomically."""
     head, rows = table_rows(results)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")

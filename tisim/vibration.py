@@ -85,6 +85,7 @@ class FrequencyResult:
 
     @property
     def transmissibility(self) -> complex:
+        """Complex bone over plate acceleration at this frequency (0 unless the bone is a rigid body)."""
         return self.bone_acceleration / self.plate_acceleration
 
 
@@ -173,6 +174,7 @@ def _reach_force(run: QuasiStaticRun, target: float) -> tuple[float, float]:
 
 
 def discard_cycles(ex, frequency: float) -> int:
+    """Transient cycles to drop before the fit at `frequency` (Hz): `discard_cycles`, or more to cover `settle_time`."""
     return max(ex.discard_cycles, math.ceil(ex.settle_time * frequency))
 
 
@@ -233,11 +235,13 @@ class Shaker:
         self.stepper: DynamicStepper | None = None
 
     def restore(self) -> None:
+        """Put the device back in the saved preload state, with the dynamic settings off."""
         for name, value in self.preload.state.items():
             self.dev.put(name, value if name != "slave_candidate" else value.astype(np.int64))
         self.dev.set_params(DYNAMIC=0, BONE_RIGID=0, VISCO_MODE=0, BETA=0.0)
 
     def start(self, dt: float) -> DynamicStepper:
+        """Begin a fresh dynamic run from the preload with time step `dt` (s) and return its stepper."""
         self.restore()
         self.stepper = DynamicStepper(self.dev, self.model, self.vib, dt, self.mass, self.serial)
         return self.stepper
@@ -270,6 +274,8 @@ class Shaker:
         return sampler
 
     def sine(self, frequency: float) -> FrequencyResult:
+        """Shake the plate with a ramped sine at `frequency` (Hz) from the preload, running on until the fit
+        window settles, and fit the steady amplitudes (accelerations, forces, pressures, strain)."""
         ex = self.vib.excitation
         n_sub, dt = _steps_per_sample(self.time_step.dt, frequency, ex.samples_per_cycle)
         skip = discard_cycles(ex, frequency)
@@ -330,6 +336,8 @@ class Shaker:
         )
 
     def series(self, scene_dir: Path) -> dict:
+        """Drive the plate with the recorded acceleration in `excitation.file` (relative to `scene_dir`) and
+        return the history with the third-octave band transmissibility of bone over plate acceleration."""
         ex = self.vib.excitation
         path = Path(ex.file) if Path(ex.file).is_absolute() else scene_dir / ex.file
         t_rec, a_rec = read_acceleration_csv(path)
@@ -424,6 +432,8 @@ def simulate_vibration(scene, outdir=None, say=print, tick=None) -> VibrationRes
 
 
 def spectrum_rows(res: VibrationResult) -> list[dict]:
+    """One spectrum.csv row per frequency: transmissibility (and vs the bare finger) for a rigid-body bone,
+    else dynamic force, stiffness (N/m^2) and apparent mass (kg/m); plus contact, pressure and strain amplitudes."""
     rows = []
     bare = {r.frequency: r for r in res.bare.frequencies} if res.bare else {}
     rigid = _rigid(res)
@@ -504,6 +514,7 @@ def _history_rows(res: VibrationResult) -> list[dict]:
 
 
 def summary(res: VibrationResult) -> dict:
+    """The summary.json record of a vibration run: preload, time step, costs, band values and spectrum."""
     from . import __version__
 
     ts = res.time_step
@@ -544,6 +555,7 @@ def write(res: VibrationResult, outdir) -> Path:
     """dynamics.csv, spectrum.csv, summary.json (written last) and transmissibility.png."""
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
+    (outdir / "summary.json").unlink(missing_ok=True)  # the folder is complete again only when it is rewritten
     atomic_write_text(outdir / "dynamics.csv", _csv_text(_history_rows(res)))
     atomic_write_text(outdir / "spectrum.csv", _csv_text(spectrum_rows(res)))
     if res.frequencies and len(res.frequencies) > 1:

@@ -32,7 +32,18 @@ Candidate master segments come from a brute-force nearest-segment search every
 
 import taichi as ti
 
-from .diag import D_CONTACT_E, D_FINGER_FX, D_FINGER_FY, D_N_CONTACT, D_PENETRATION, D_PLATE_FY, D_PROBE_FY, D_REF2
+from .diag import (
+    D_CONTACT_E,
+    D_FINGER_FX,
+    D_FINGER_FY,
+    D_N_CONTACT,
+    D_PEN_KIND,
+    D_PEN_NODE,
+    D_PENETRATION,
+    D_PLATE_FY,
+    D_PROBE_FY,
+    D_REF2,
+)
 
 FLAG_PLATE, FLAG_WALL, FLAG_PROBE, FLAG_SKIN, FLAG_MEMBRANE = 1, 2, 4, 8, 16
 KIND_PLATE, KIND_WALL, KIND_PROBE, KIND_SKIN, KIND_MEMBRANE = 0, 1, 2, 3, 4
@@ -193,8 +204,11 @@ def _apply(node_r: ti.template(), n, f, n_finger, diag: ti.template()):
 
 
 @ti.func
-def _record(diag: ti.template(), depth, energy, fn):
-    ti.atomic_max(diag[D_PENETRATION], depth)
+def _record(diag: ti.template(), depth, energy, fn, node, kind):
+    if depth > diag[D_PENETRATION]:  # the slave loop is serialised: no race
+        diag[D_PENETRATION] = depth
+        diag[D_PEN_NODE] = node + 1
+        diag[D_PEN_KIND] = kind
     diag[D_CONTACT_E] += energy
     diag[D_N_CONTACT] += 1.0
     diag[D_REF2] += fn * fn
@@ -250,7 +264,7 @@ def contact_forces(
                 ft = _friction(slave_slip, slave_friction, slave_friction_start, p, KIND_PLATE, k, v[0] * dt, mu, fn)
                 _apply(node_r, n, ti.Vector([ft, fn]), n_finger, diag)
                 diag[D_PLATE_FY] += fn
-                _record(diag, -g, en, fn)
+                _record(diag, -g, en, fn, n, KIND_PLATE)
         if ft == 0.0:
             slave_friction[p, KIND_PLATE] = 0.0
 
@@ -261,7 +275,7 @@ def contact_forces(
                 fn, en = _normal_force(k, -g, delta)
                 ft = _friction(slave_slip, slave_friction, slave_friction_start, p, KIND_WALL, k, v[1] * dt, mu, fn)
                 _apply(node_r, n, ti.Vector([fn, ft]), n_finger, diag)
-                _record(diag, -g, en, fn)
+                _record(diag, -g, en, fn, n, KIND_WALL)
         if ft == 0.0:
             slave_friction[p, KIND_WALL] = 0.0
 
@@ -280,7 +294,7 @@ def contact_forces(
                 f = fn * nrm + ft * tn
                 _apply(node_r, n, f, n_finger, diag)
                 diag[D_PROBE_FY] += f[1]
-                _record(diag, -g, en, fn)
+                _record(diag, -g, en, fn, n, KIND_PROBE)
         if ft == 0.0:
             slave_friction[p, KIND_PROBE] = 0.0
 
@@ -315,7 +329,7 @@ def contact_forces(
                     _apply(node_r, n, f, n_finger, diag)
                     _apply(node_r, a, -(1.0 - w) * f, n_finger, diag)
                     _apply(node_r, b, -w * f, n_finger, diag)
-                    _record(diag, -g, en, fn)
+                    _record(diag, -g, en, fn, n, kind)
             if ft == 0.0:
                 slave_friction[p, kind] = 0.0
 

@@ -30,6 +30,8 @@ D_BONE_V = 29  # rigid-body bone velocity, y, m/s (dynamics, persistent)
 D_BONE_U = 30  # rigid-body bone displacement since the dynamic start, y, m (dynamics, persistent)
 D_PLATE_Y = 31  # plate displacement after the last step, m (dynamics)
 D_KE_MID = 32  # sum m v(n-1/2) . v(n+1/2) / 2, J/m: with it, central differences conserve E exactly for linear forces
+D_PEN_NODE = 33  # 1 + node index of the deepest contact in this step (the slave), else 0
+D_PEN_KIND = 34  # what that node penetrates: contact.KIND_* (plate, wall, probe, skin, membrane)
 DIAG_SIZE = 40
 
 PERSISTENT = (D_NONFINITE, D_BAD_CELL, D_STEPS, D_OMEGA2, D_OMEGA2_MIN, D_BONE_V, D_BONE_U)

@@ -96,6 +96,8 @@ def _polyline(b: Bubble, ds: float, half: bool) -> BubbleGeometry:
 
 
 def build_bubble_geometry(b: Bubble, element_size: float, half: bool) -> BubbleGeometry:
+    """Undeformed mid-line chain of one bubble (`dome`, `circle` or polyline shape), segments about
+    `element_size` (m) long; with `half`, only the part at x >= 0."""
     if b.shape == "dome":
         return _dome(b, element_size, half)
     if b.shape == "circle":

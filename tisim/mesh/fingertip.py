@@ -60,6 +60,8 @@ def _subdivide(levels: list[float], thickness: float, h: float) -> list[float]:
 
 
 def build_fingertip_mesh(ft: Fingertip, element_size: float, half: bool) -> FingertipMesh:
+    """Layered O-grid quad mesh of the fingertip section, elements about `element_size` (m); with `half`,
+    only the side x >= center_x. ValueError if the geometry cannot be meshed (inverted elements, bone in the skin)."""
     a, b = ft.width / 2.0, ft.height / 2.0
     h = element_size
     perim = ellipse_perimeter(a, b)
