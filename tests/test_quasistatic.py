@@ -77,13 +77,21 @@ def test_f32_matches_f64_within_1_percent(single):
     np.testing.assert_allclose(lo.force[1:], single.force[1:], rtol=0.01)
 
 
-def test_one_and_two_threads_agree(single):
-    """Serial batches (the default below 20k elements) do not depend on the thread count; the
-    parallel launches with 2 threads must agree with them to 1e-6."""
+def test_runs_are_deterministic_across_repeats_and_threads(single):
+    """threads: 1 twice -> bitwise identical; serial batches (the default below 20k elements)
+    do not depend on the thread count (bitwise); the parallel launches with 2 threads must
+    agree within 1e-9. Nodal forces are gathered, not atomically added, so the state is
+    order-independent; only the convergence norms are parallel reductions (measured: bitwise
+    equal as well, same step counts)."""
     one = run("single_bubble", "solver.threads=1")
+    again = run("single_bubble", "solver.threads=1")
     two = run("single_bubble", "solver.threads=2", "solver.parallel=parallel")
-    np.testing.assert_array_equal(one.force, single.force)
-    np.testing.assert_allclose(two.force[1:], one.force[1:], rtol=1e-6)
+    np.testing.assert_array_equal(again.force, one.force)
+    np.testing.assert_array_equal(again.frames_u, one.frames_u)
+    np.testing.assert_array_equal(one.force, single.force)  # threads 2, serial batches
+    np.testing.assert_array_equal(one.frames_u, single.frames_u)
+    np.testing.assert_allclose(two.force[1:], one.force[1:], rtol=1e-9)
+    np.testing.assert_allclose(two.frames_u, one.frames_u, rtol=0, atol=1e-9 * np.abs(one.frames_u).max())
 
 
 def test_double_bubble_half_model_runs():

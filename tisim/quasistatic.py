@@ -276,8 +276,13 @@ class QuasiStaticRun:
             f"{what} did not converge within solver.max_steps = {sp.max_steps}: residual ratio "
             f"{stats.residual_ratio:.3g} (tolerance {sp.tolerance:g}), kinetic/strain energy "
             f"{stats.kinetic_ratio:.3g} (tolerance {sp.kinetic_tolerance:g}), force imbalance "
-            f"{self.relax.force_imbalance(stats.diag):.3g} (tolerance {sp.force_tolerance:g}); hint: raise "
-            f"solver.max_steps, use more loading.increments or a coarser mesh.element_size"
+            f"{self.relax.force_imbalance(stats.diag):.3g} (tolerance {sp.force_tolerance:g}); hint: "
+            + (
+                f"the motion does not settle (kinetic energy {stats.kinetic_ratio:.2g} of the strain energy): "
+                f"raise solver.mass_safety (now {sp.mass_safety:g})"
+                if stats.kinetic_ratio > 1e-2
+                else "raise solver.max_steps, use more loading.increments or a coarser mesh.element_size"
+            )
         )
 
     # ------------------------------------------------------------------ records

@@ -532,7 +532,7 @@ def _build_material(value, ctx, path):
     if not isinstance(value, dict):
         _fail(ctx, path, f"expected a material block with 'model', got {_describe(value)}")
     model = value.get("model")
-    if model not in MATERIAL_MODELS:
+    if not isinstance(model, str) or model not in MATERIAL_MODELS:
         _fail(ctx, f"{path}.model", f"expected one of {', '.join(MATERIAL_MODELS)}, got {_describe(model)}")
     mat = _build_dataclass(MATERIAL_MODELS[model], value, ctx, path)
     if isinstance(mat, MooneyRivlin):
@@ -622,6 +622,9 @@ def apply_override(data: dict, assignment: str, source: str = "--set") -> None:
 # ----------------------------------------------------------------------------- entry point
 
 
+MAX_SCENE_BYTES = 2**20
+
+
 def load_scene(path_or_dict: Union[str, Path, dict, Scene], overrides: list[str] | tuple = ()) -> Scene:
     """Load and validate a scene from a YAML path or a plain dict; `overrides` are
     `dotted.key=value` strings applied before validation."""
@@ -635,6 +638,12 @@ def load_scene(path_or_dict: Union[str, Path, dict, Scene], overrides: list[str]
         p = Path(path_or_dict)
         ctx = str(p)
         try:
+            size = p.stat().st_size
+            if size > MAX_SCENE_BYTES:  # a scene is a few kB; refuse before parsing megabytes of YAML
+                raise SceneError(
+                    f"{ctx}: <top>: file is {size / 1e6:.3g} MB; expected a scene file under "
+                    f"{MAX_SCENE_BYTES // 2**20} MiB (measured excitations go in their own CSV file)"
+                )
             raw = p.read_bytes()
         except OSError as exc:
             raise SceneError(f"{ctx}: cannot read file: {exc.strerror}") from None

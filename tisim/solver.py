@@ -176,6 +176,7 @@ class Relaxation:
         steps = 0
         n = spec.check_interval
         history = []
+        ke_trend: list[float] = []  # kinetic energy at the last three checks
         inverted_checks = 0
         while True:
             if self.serial:
@@ -204,7 +205,10 @@ class Relaxation:
                 stats = IncrementStats(steps, bool(ok), res_ratio, ke_ratio, diag, history)
                 _log_history(context, stats)
                 return stats
-            if steps > 20 * n and energy > 0 and diag[D.D_KE] > 100.0 * energy:
+            ke_trend = (ke_trend + [diag[D.D_KE]])[-3:]
+            growing = len(ke_trend) == 3 and ke_trend[2] > 10.0 * ke_trend[1] > 100.0 * ke_trend[0] > 0.0
+            runaway = diag[D.D_KE] > 100.0 * max(energy, self.force_floor * self.model.element_size)
+            if runaway and (growing or (steps > 20 * n and energy > 0)):  # growing 10x per check: unstable step
                 raise NumericalFailure(
                     f"explicit instability during {context}, step {steps}: kinetic energy {diag[D.D_KE]:.3g} J/m "
                     f"exceeds 100x the elastic energy {energy:.3g} J/m; hint: raise solver.mass_safety (now "
@@ -240,8 +244,10 @@ class Relaxation:
         if inverted_checks >= 2:
             e = int(diag[D.D_BAD_ELEM]) - 1
             layer = LAYER_NAMES[m.elem_layer[e]]
+            X = m.node_X[m.elem_nodes[e]].mean(axis=0) * 1e3
             raise NumericalFailure(
-                f"inverted element {e} (layer {layer}, J <= 0) during {context}, step {steps}; "
+                f"inverted element {e} (layer {layer}, J <= 0, reference centre ({X[0]:.2f}, {X[1]:.2f}) mm) "
+                f"during {context}, step {steps}; "
                 f"hint: use more loading.increments or a finer mesh.element_size"
             )
         if diag[D.D_BAD_CELL]:
@@ -276,7 +282,7 @@ class Relaxation:
         """Where node `node` is, for messages: fingertip or bubble i, and its reference position in mm."""
         m = self.model
         X = m.node_X[node] * 1e3
-        where = f"reference position ({X[0]:.3g}, {X[1]:.3g}) mm"
+        where = f"reference position ({X[0]:.2f}, {X[1]:.2f}) mm"
         if node < m.n_finger_nodes:
             return f"fingertip, {where}"
         for i, s in enumerate(m.bubble_node_start):

@@ -1,0 +1,229 @@
+"""Property-based fuzzing of the scene loader and validator (hypothesis).
+
+Mutated shipped scenes (values replaced by junk or rescaled, keys deleted, misspelt or
+added, whole files truncated or corrupted) go through the same entry points as the
+command line (`tisim validate`, `tisim run`, in process). Every case must end with
+exit 0 (a valid scene, which must then build its model) or exit 2 with one line naming
+the file; never a traceback (exit 1), never a file in the output folder, and never
+longer than PER_CASE_S. A sample of the valid mutations is then run for real.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import dataclasses
+import io
+import math
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from conftest import SCENES
+from tisim.cli import main
+from tisim.model import build_model
+from tisim.scene import SceneError, load_scene
+
+SHIPPED = {p.name: yaml.safe_load(p.read_text()) for p in sorted(SCENES.glob("*.yaml"))}
+FUZZ_EXAMPLES = 600
+PER_CASE_S = 10.0
+
+JUNK = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.sampled_from([0, -1, 1, 2**63, -(2**31), 10**400]),
+    st.sampled_from([0.0, -0.0, -1.0, 1e-300, 1e300, math.nan, math.inf, -math.inf, 0.5, 7.0]),
+    st.text(max_size=12),
+    st.sampled_from(["", "nan", ".inf", "1e-3", "0x10", "yes", "~", "mooney_rivlin", "half", "[1, 2]"]),
+    st.lists(st.integers(-3, 3), max_size=3),
+    st.just([[0.0, 0.0], [1e-3, 1e-3]]),
+    st.dictionaries(st.sampled_from(["model", "x", "c10", "value"]), st.integers(-2, 2), max_size=2),
+)
+
+
+def _paths(node, prefix=()):
+    """Every (path, value) in a nested YAML document."""
+    out = [(prefix, node)]
+    if isinstance(node, dict):
+        for k, v in node.items():
+            out += _paths(v, prefix + (k,))
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            out += _paths(v, prefix + (i,))
+    return out
+
+
+def _set(doc, path, value):
+    node = doc
+    for p in path[:-1]:
+        node = node[p]
+    node[path[-1]] = value
+
+
+def _delete(doc, path):
+    node = doc
+    for p in path[:-1]:
+        node = node[p]
+    del node[path[-1]]
+
+
+@st.composite
+def mutated_scene(draw) -> tuple[str, bytes]:
+    """(description, file bytes) of a shipped scene after one to three mutations."""
+    name = draw(st.sampled_from(sorted(SHIPPED)))
+    doc = copy.deepcopy(SHIPPED[name])
+    what = [name]
+    for _ in range(draw(st.integers(1, 3))):
+        paths = [p for p, _ in _paths(doc) if p]
+        if not paths:
+            break
+        path = draw(st.sampled_from(paths))
+        kind = draw(st.sampled_from(["junk", "scale", "nonfinite", "delete", "typo", "extra"]))
+        numeric = [p for p, v in _paths(doc) if p and isinstance(v, (int, float)) and not isinstance(v, bool)]
+        if kind in ("scale", "nonfinite") and numeric:
+            path = draw(st.sampled_from(numeric))
+        old = _get(doc, path)
+        if kind == "nonfinite":
+            _set(doc, path, draw(st.sampled_from([math.nan, math.inf, -math.inf])))
+        elif kind == "junk":
+            _set(doc, path, copy.deepcopy(draw(JUNK)))
+        elif kind == "scale" and isinstance(old, (int, float)) and not isinstance(old, bool):
+            _set(doc, path, old * draw(st.sampled_from([-1, 0, 0.1, 0.5, 2, 10, 1000])))
+        elif kind == "delete":
+            _delete(doc, path)
+        elif kind == "typo" and isinstance(path[-1], str):
+            parent = _get(doc, path[:-1])
+            parent[path[-1][:-1] + "x"] = parent.pop(path[-1])
+        elif kind == "extra" and isinstance(old, dict):
+            old[draw(st.sampled_from(["colour", "thickness", "bubbles", "material", "x"]))] = copy.deepcopy(draw(JUNK))
+        what.append(f"{kind} {'.'.join(map(str, path))}")
+    try:
+        text = yaml.safe_dump(doc, allow_unicode=True).encode()
+    except (yaml.YAMLError, OverflowError, ValueError):
+        text = b"{}"
+    corrupt = draw(st.sampled_from(["none"] * 6 + ["truncate", "bytes", "tabs"]))
+    if corrupt == "truncate":
+        text = text[: draw(st.integers(0, len(text)))]
+    elif corrupt == "bytes":
+        at = draw(st.integers(0, len(text)))
+        text = text[:at] + draw(st.binary(min_size=1, max_size=8)) + text[at:]
+    elif corrupt == "tabs":
+        text = text.replace(b"  ", b"\t", 1)
+    what.append(corrupt)
+    return "; ".join(what), text
+
+
+def _get(doc, path):
+    node = doc
+    for p in path:
+        node = node[p]
+    return node
+
+
+def _numbers(node):
+    """Every number in a Scene (dataclasses, lists)."""
+    if dataclasses.is_dataclass(node):
+        for f in dataclasses.fields(node):
+            yield from _numbers(getattr(node, f.name))
+    elif isinstance(node, (list, tuple)):
+        for v in node:
+            yield from _numbers(v)
+    elif isinstance(node, (int, float)) and not isinstance(node, bool):
+        yield float(node)
+
+
+def _cli(*argv) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main(list(argv))
+    return rc, out.getvalue(), err.getvalue()
+
+
+def test_fuzzed_scenes_exit_0_or_2_with_one_line_and_write_nothing(tmp_path):
+    tally: Counter = Counter()
+    slowest = [0.0, ""]
+
+    @settings(
+        max_examples=FUZZ_EXAMPLES,
+        deadline=None,
+        derandomize=True,  # the same cases on every CI run; run with HYPOTHESIS_SEED-free local edits to explore
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much],
+        database=None,
+    )
+    @given(mutated_scene())
+    def check(case):
+        what, text = case
+        k = sum(tally.values())
+        path = tmp_path / f"case{k}.yaml"
+        path.write_bytes(text)
+        out = tmp_path / f"out{k}"
+        t0 = time.perf_counter()
+        rc, stdout, stderr = _cli("validate", str(path))
+        assert rc in (0, 2), f"{what}: validate exit {rc}: {stdout}{stderr}"
+        if rc == 2:
+            lines = stdout.strip().splitlines()
+            assert len(lines) == 1 and lines[0].startswith(f"error: {path}"), f"{what}: {stdout!r}"
+            rc_run, _, err = _cli("run", str(path), "-o", str(out))
+            assert rc_run == 2 and len(err.strip().splitlines()) == 1, f"{what}: run exit {rc_run}: {err}"
+            assert not out.exists(), f"{what}: bad input wrote {out}"
+            tally["exit 2"] += 1
+        else:
+            scene = load_scene(path)
+            bad = [v for v in _numbers(scene) if not math.isfinite(v)]
+            assert not bad, f"{what}: a valid scene holds {bad}"
+            build_model(scene)  # a valid scene must discretise (no exit 1 later)
+            tally["valid"] += 1
+        dt = time.perf_counter() - t0
+        if dt > slowest[0]:
+            slowest[:] = [dt, what]
+        assert dt < PER_CASE_S, f"{what}: {dt:.1f} s"
+
+    check()
+    print(f"fuzzed scenes: {dict(tally)}, slowest {slowest[0]:.2f} s ({slowest[1]})")
+    assert sum(tally.values()) >= FUZZ_EXAMPLES // 2 and tally["exit 2"] > 0 and tally["valid"] > 0
+
+
+# valid mutations of the quasi-static scenes, run for real on a coarse mesh with a step budget
+VALID_RUNS = [
+    ("single_bubble.yaml", ["gas.initial_pressure_ratio=0.0", "contact.friction=0.5"]),
+    ("single_bubble.yaml", ["bubbles.0.height=2.0e-3", "bubbles.0.membrane.thickness=0.6e-3"]),
+    ("double_bubble.yaml", ["gas.connected=true", "fingertip.nail.thickness=0.0"]),
+    ("bare_finger.yaml", ["fingertip.width=12.0e-3", "fingertip.bone.offset_y=0.0"]),
+    ("single_bubble.yaml", ["fingertip.layers.inner_skin.material.c10=2.0e6", "loading.max_displacement=6.0e-3"]),
+]
+
+
+@pytest.mark.parametrize("scene,sets", VALID_RUNS)
+def test_valid_mutations_run_or_fail_cleanly(tmp_path, scene, sets):
+    coarse = ["mesh.element_size=1.0e-3", "loading.increments=2", "solver.max_steps=30000"]
+    args = [a for s in coarse + sets for a in ("--set", s)]
+    p = subprocess.run(
+        [sys.executable, "-m", "tisim", "run", str(SCENES / scene), "-o", str(tmp_path / "o"), "-q", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert p.returncode in (0, 3), p.stderr
+    assert "Traceback" not in p.stderr
+    assert Path(tmp_path / "o" / "summary.json").is_file()
+
+
+def test_oversized_and_binary_files_exit_2(tmp_path):
+    big = tmp_path / "big.yaml"
+    with open(big, "wb") as fh:
+        fh.truncate(100 * 2**20)  # 100 MB (sparse)
+    rc, out, _ = _cli("validate", str(big))
+    assert rc == 2 and "MB; expected a scene file under" in out
+    binary = tmp_path / "bin.yaml"
+    binary.write_bytes(bytes(range(256)))
+    rc, out, _ = _cli("validate", str(binary))
+    assert rc == 2 and len(out.strip().splitlines()) == 1
+    with pytest.raises(SceneError):
+        load_scene(tmp_path)  # a folder

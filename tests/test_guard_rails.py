@@ -1,0 +1,56 @@
+"""Numerical guard rails, each provoked once through `tisim run`: exit 3, a one-line
+diagnostic naming what failed, where and a hint, the history up to the last converged
+increment kept and the summary saying `converged: false` with the reason."""
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+from conftest import SCENES
+
+COARSE = ["mesh.element_size=0.8e-3", "loading.increments=5"]
+
+RAILS = {  # name: (scene, overrides, phrase in the diagnostic, converged increments at least)
+    "non-finite": ("single_bubble", ["solver.mass_safety=0.1"], "non-finite displacement or force at node", 1),
+    "instability": (
+        "single_bubble",
+        ["solver.mass_safety=0.35", "solver.check_interval=5"],
+        "explicit instability during increment 1/5",
+        1,
+    ),
+    "inverted element": (
+        "bare_finger",
+        ["mesh.element_size=1.0e-3", "loading.increments=3", "loading.max_displacement=7e-3"],
+        "inverted element",
+        2,
+    ),
+    "penetration": ("bare_finger", ["contact.penalty_scale=0.01"], "x mesh.element_size, limit contact.max_pen", 4),
+    "no convergence": ("single_bubble", ["solver.max_steps=2000"], "did not converge within solver.max_steps", 1),
+}
+
+
+@pytest.mark.parametrize("rail", RAILS)
+def test_guard_rail_stops_with_exit_3_and_keeps_the_converged_history(tmp_path, rail):
+    scene, sets, phrase, kept = RAILS[rail]
+    out = tmp_path / "out"
+    args = [a for s in COARSE + sets for a in ("--set", s)]
+    p = subprocess.run(
+        [sys.executable, "-m", "tisim", "run", str(SCENES / f"{scene}.yaml"), "-o", str(out), "-q", *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert p.returncode == 3, p.stdout + p.stderr
+    err = [ln for ln in p.stderr.splitlines() if ln.startswith("error:")]
+    assert len(err) == 1 and phrase in err[0] and "hint:" in err[0], p.stderr
+    assert "Traceback" not in p.stderr
+    print(f"{rail}: {err[0]}")
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["converged"] is False and summary["complete"] is True
+    assert summary["failure"] in err[0]
+    with open(out / "history.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) >= kept and len(rows) == summary["increments_converged"] + 1

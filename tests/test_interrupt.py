@@ -1,0 +1,102 @@
+"""Interrupted work loses nothing: a sweep killed with SIGKILL mid-way resumes to the same
+table as an uninterrupted one; SIGINT / SIGTERM stop a run cleanly with the converged
+increments written and marked incomplete; existing outputs are not overwritten without
+--force."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from conftest import SCENES
+
+SWEEP = [
+    "sweep",
+    str(SCENES / "single_bubble.yaml"),
+    "--param",
+    "gas.initial_pressure_ratio=0,0.1,0.2,0.3,0.4,0.5",
+    "-j",
+    "2",
+    "-q",
+    "--set",
+    "mesh.element_size=1.0e-3",
+    "--set",
+    "loading.increments=3",
+]
+RUN = [sys.executable, "-m", "tisim"]
+
+
+def _table(path):
+    """sweep.csv without the columns that measure the machine (wall time)."""
+    with open(path) as fh:
+        rows = list(csv.DictReader(fh))
+    return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]
+
+
+def test_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_table(tmp_path):
+    whole = subprocess.run(RUN + SWEEP + ["-o", str(tmp_path / "whole")], capture_output=True, text=True, timeout=600)
+    assert whole.returncode == 0, whole.stderr
+
+    out = tmp_path / "killed"
+    p = subprocess.Popen(RUN + SWEEP + ["-o", str(out)], start_new_session=True, stdout=subprocess.DEVNULL)
+    t0 = time.time()
+    while len(list(out.glob("*/summary.json"))) < 2 and time.time() - t0 < 300:
+        time.sleep(0.2)
+    os.killpg(p.pid, signal.SIGKILL)  # the sweep and its workers, mid-way
+    p.wait()
+    finished = {s.parent.name: s.read_text() for s in out.glob("*/summary.json")}
+    assert 2 <= len(finished) < 6, f"{len(finished)} cases had finished when the sweep was killed"
+    assert not (out / "sweep.csv").exists()
+
+    resumed = subprocess.run(RUN + SWEEP + ["-o", str(out)], capture_output=True, text=True, timeout=600)
+    assert resumed.returncode == 0, resumed.stderr
+    assert _table(out / "sweep.csv") == _table(tmp_path / "whole" / "sweep.csv")
+    for name, text in finished.items():  # complete cases were read back, not rerun (same wall time)
+        assert (out / name / "summary.json").read_text() == text
+    print(f"killed after {len(finished)} of 6 cases; resumed table equals the uninterrupted one")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_stops_a_run_with_partial_results_marked_incomplete(tmp_path, sig):
+    out = tmp_path / "out"
+    cmd = RUN + ["run", str(SCENES / "single_bubble.yaml"), "-o", str(out), "--set", "mesh.element_size=0.8e-3"]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for line in p.stdout:  # the per-increment lines (no progress bar without a terminal)
+        if "increment   3/" in line:
+            break
+    p.send_signal(sig)
+    stdout, stderr = p.communicate(timeout=300)
+    assert p.returncode == 130, stderr
+    assert "Traceback" not in stderr and "interrupted" in stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is False and summary["converged"] is False
+    assert "interrupted" in summary["failure"]
+    with open(out / "history.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) >= 4 and len(rows) == summary["increments_converged"] + 1
+
+
+def test_existing_output_needs_force_and_foreign_case_folders_are_kept(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    scene = str(SCENES / "single_bubble.yaml")
+    p = subprocess.run(RUN + ["run", scene, "-o", str(out)], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and "use --force" in p.stderr and (out / "notes.txt").read_text() == "mine"
+    assert not (out / "summary.json").exists()
+
+    # a sweep case folder holding a complete run of another scene is not replaced silently
+    case = tmp_path / "sw" / "000_initial_pressure_ratio=0"
+    case.mkdir(parents=True)
+    (case / "summary.json").write_text(json.dumps({"tisim_version": "0.0.1", "complete": True}))
+    args = ["sweep", scene, "--param", "gas.initial_pressure_ratio=0", "-o", str(tmp_path / "sw")]
+    p = subprocess.run(RUN + args, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and "holds a complete run of another scene" in p.stderr
+    assert json.loads((case / "summary.json").read_text())["tisim_version"] == "0.0.1"
