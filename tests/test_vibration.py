@@ -320,3 +320,34 @@ def test_compare_bare_gives_the_glove_effect(preload_dir, tmp_path):
     for r, b in zip(rows, res.bare.frequencies):
         assert r["glove_transmissibility"] == pytest.approx(r["transmissibility"] / abs(b.transmissibility))
     assert "TR_H_glove" in band_values(res)
+
+
+def test_a_failing_frequency_keeps_the_ones_before_it(tmp_path, preload_dir, monkeypatch):
+    """A numerical failure at the second frequency: the first is reported, the summary says
+    converged: false with the reason (and complete: true), the CLI path exits 3."""
+    from tisim.solver import NumericalFailure
+    from tisim.vibration import Shaker
+
+    calls = []
+    real = Shaker.sine
+
+    def sine(self, f):
+        calls.append(f)
+        if len(calls) == 2:
+            raise NumericalFailure("non-finite displacement or force at node 7 (injected)")
+        return real(self, f)
+
+    monkeypatch.setattr(Shaker, "sine", sine)
+    s = scene(
+        "vibration.excitation.type=stepped_sine",
+        "vibration.excitation.frequencies=[800, 1000, 1250]",
+        "vibration.excitation.fit_cycles=2",
+        "vibration.excitation.settle_time=0",
+    )
+    res = simulate_vibration(s, preload_dir, _quiet)
+    assert [r.frequency for r in res.frequencies] == [800.0] and not res.converged
+    assert "at 1000 Hz; 1 frequencies before it are kept" in res.failure
+    write(res, tmp_path)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["converged"] is False and summary["complete"] is True and "injected" in summary["failure"]
+    assert len(summary["spectrum"]) == 1

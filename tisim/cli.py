@@ -358,7 +358,7 @@ def _run(args) -> int:
 
 def _run_vibration(args, scene, outdir: Path) -> int:
     from .solver import NumericalFailure
-    from .vibration import band_values, simulate_vibration, write
+    from .vibration import band_values, simulate_vibration, write, write_failed_summary
 
     from .progress import Progress
     from .scene import ISO_BANDS_HZ
@@ -372,7 +372,8 @@ def _run_vibration(args, scene, outdir: Path) -> int:
     try:
         with bar:
             res = simulate_vibration(scene, outdir, bar.say, bar.step)
-    except NumericalFailure as exc:
+    except NumericalFailure as exc:  # in the preload: nothing to report but the reason
+        write_failed_summary(scene, outdir, str(exc))
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_NUMERICAL
     write(res, outdir)
@@ -382,6 +383,12 @@ def _run_vibration(args, scene, outdir: Path) -> int:
         f"{scene.name}: {len(res.frequencies)} frequencies, {res.total_steps} steps, dt {res.time_step.dt:.3g} s, "
         f"{res.wall_time:.1f} s" + (f"; {text}" if text else "")
     )
+    if res.interrupted:
+        print(f"interrupted: {res.failure}; partial output in {outdir} (complete: false)", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if not res.converged:
+        print(f"error: {res.failure or res.bare.failure}", file=sys.stderr)
+        return EXIT_NUMERICAL
     return EXIT_OK
 
 

@@ -207,7 +207,7 @@ def run_cases(
             if progress:
                 progress(i + 1 - len(todo), len(cases), results[i])
         else:
-            if not force and holds_other_run(outdir / case.name):
+            if not force and holds_other_run(outdir / case.name, scene):
                 raise SceneError(
                     f"{outdir / case.name}: holds a complete run of another scene or tisim version; "
                     "use --force to replace it, or another output folder"
@@ -261,14 +261,23 @@ def _run_on_cluster(address: str, args: dict, first: int, finished) -> None:
             finished(done, futures[fut], *fut.result())
 
 
-def holds_other_run(case_dir: Path) -> bool:
-    """`case_dir` holds a complete run (summary.json, not interrupted) that `load_complete`
-    did not accept for this case: replacing it would destroy results."""
+def holds_other_run(case_dir: Path, scene) -> bool:
+    """`case_dir` holds a complete run (summary.json, not interrupted) of another scene or
+    tisim version: replacing it would destroy someone's results."""
     try:
         summary = json.loads((case_dir / "summary.json").read_text())
     except (OSError, ValueError):
         return False  # nothing, or a run killed before its summary: safe to redo
-    return isinstance(summary, dict) and summary.get("complete", True) is not False
+    if not isinstance(summary, dict) or summary.get("complete", True) is False:
+        return False
+    same = summary.get("tisim_version") == __version__ and _same_scene(summary.get("scene_parameters"), scene)
+    return not same
+
+
+def _same_scene(recorded, scene) -> bool:
+    return json.dumps(recorded, sort_keys=True) == json.dumps(
+        json.loads(json.dumps(scene_to_dict(scene))), sort_keys=True
+    )
 
 
 def load_complete(case_dir: Path, scene) -> tuple[dict, dict] | None:
@@ -283,9 +292,7 @@ def load_complete(case_dir: Path, scene) -> tuple[dict, dict] | None:
             return None
         if summary.get("complete", True) is False:  # interrupted: rerun
             return None
-        if json.dumps(summary["scene_parameters"], sort_keys=True) != json.dumps(
-            json.loads(json.dumps(scene_to_dict(scene))), sort_keys=True
-        ):
+        if not _same_scene(summary["scene_parameters"], scene):
             return None
         return summary, _read_columns(case_dir / table)
     except (OSError, ValueError, KeyError, IndexError):
@@ -316,19 +323,13 @@ def _run_case(scene: SceneSource, assignments: list[str], outdir: str):
     s = load_scene(scene, assignments)
     if s.loading.type == "vibration":
         from .solver import NumericalFailure
-        from .vibration import simulate_vibration, spectrum_rows, summary, write
+        from .vibration import simulate_vibration, spectrum_rows, summary, write, write_failed_summary
 
         try:
             res = simulate_vibration(s, outdir, say=lambda msg: None)
-        except NumericalFailure as exc:  # recorded in sweep.csv; the case folder keeps only its preload
-            return {
-                "mode": "vibration",
-                "converged": False,
-                "failure": str(exc),
-                "band_values": {},
-                "total_steps": 0,
-                "wall_time_s": 0.0,
-            }, {}
+        except NumericalFailure as exc:  # in the preload: recorded in sweep.csv and the case's summary.json
+            write_failed_summary(s, outdir, str(exc))
+            return json.loads((Path(outdir) / "summary.json").read_text()), {}
         write(res, outdir)
         rows = spectrum_rows(res)
         return summary(res), {k: np.array([r[k] for r in rows]) for k in (rows[0] if rows else {})}

@@ -101,6 +101,13 @@ class VibrationResult:
     series: dict | None = None  # time-series excitation: histories and band ratios
     bare: "VibrationResult | None" = None
     model: object = field(default=None, repr=False)  # the Model (mesh for the ParaView series)
+    failure: str = ""  # why the sweep over frequencies stopped early ("" if it did not)
+    interrupted: bool = False  # stopped by SIGINT/SIGTERM: the output is incomplete
+
+    @property
+    def converged(self) -> bool:
+        """Every requested frequency ran (and the bare reference, if asked for)."""
+        return not self.failure and (self.bare is None or self.bare.converged)
 
 
 # ---------------------------------------------------------------------------------------- preload
@@ -388,23 +395,29 @@ def simulate_vibration(scene, outdir=None, say=print, tick=None) -> VibrationRes
         + ")"
     )
     ex = scene.vibration.excitation
-    results, series = [], None
+    results, series, failure, interrupted = [], None, "", False
     if ex.type == "time_series":
         series = shaker.series(Path(scene.source).parent if scene.source != "<dict>" else Path.cwd())
     else:
         freqs = [ex.frequency] if ex.type == "sine" else (list(ex.frequencies) or list(ISO_BANDS_HZ))
-        for f in freqs:
-            t1 = time.perf_counter()
-            r = shaker.sine(f)
-            results.append(r)
-            if tick is not None:
-                tick()
-            tr = abs(r.transmissibility) if shaker.vib.bone.condition == "rigid_body" else abs(r.force)
-            label = "|T|" if shaker.vib.bone.condition == "rigid_body" else "|F| [N/m]"
-            say(
-                f"  {f:7.1f} Hz: {label} = {tr:.4g}, steps {r.steps}, dt {r.dt:.3g} s, "
-                f"settle change {r.settle_change:.2%}, {time.perf_counter() - t1:.1f} s"
-            )
+        try:
+            for f in freqs:
+                t1 = time.perf_counter()
+                r = shaker.sine(f)
+                results.append(r)
+                if tick is not None:
+                    tick()
+                tr = abs(r.transmissibility) if shaker.vib.bone.condition == "rigid_body" else abs(r.force)
+                label = "|T|" if shaker.vib.bone.condition == "rigid_body" else "|F| [N/m]"
+                say(
+                    f"  {f:7.1f} Hz: {label} = {tr:.4g}, steps {r.steps}, dt {r.dt:.3g} s, "
+                    f"settle change {r.settle_change:.2%}, {time.perf_counter() - t1:.1f} s"
+                )
+        except NumericalFailure as exc:  # keep the frequencies that finished
+            failure = f"{exc} (at {f:g} Hz; {len(results)} frequencies before it are kept)"
+        except KeyboardInterrupt:
+            failure = f"interrupted (SIGINT/SIGTERM) at {f:g} Hz; {len(results)} frequencies kept; rerun to finish"
+            interrupted = True
     res = VibrationResult(
         scene,
         ts,
@@ -415,8 +428,10 @@ def simulate_vibration(scene, outdir=None, say=print, tick=None) -> VibrationRes
         float(lumped_masses(model).sum() * model.force_factor),
         series,
         model=model,
+        failure=failure,
+        interrupted=interrupted,
     )
-    if scene.vibration.compare_bare and scene.bubbles:
+    if scene.vibration.compare_bare and scene.bubbles and not failure:
         bare_scene = dataclasses.replace(
             scene,
             name=scene.name + "_bare",
@@ -525,8 +540,9 @@ def summary(res: VibrationResult) -> dict:
         "tisim_version": __version__,
         "scene": res.scene.name,
         "mode": "vibration",
-        "converged": True,  # a failed run raises NumericalFailure instead
-        "failure": "",
+        "converged": res.converged,  # false: a frequency failed; the ones before it are reported
+        "complete": not res.interrupted and (res.bare is None or not res.bare.interrupted),
+        "failure": res.failure or (res.bare.failure if res.bare is not None else ""),
         "bone": res.scene.vibration.bone.condition,
         "preload": {
             "type": res.scene.vibration.preload.type,
@@ -549,6 +565,26 @@ def summary(res: VibrationResult) -> dict:
         out["series_bands_Hz"] = list(res.series["bands_Hz"])
         out["series_band_transmissibility"] = [float(v) for v in res.series["band_transmissibility"]]
     return out
+
+
+def write_failed_summary(scene: Scene, outdir, failure: str) -> None:
+    """summary.json of a vibration run that failed before its first frequency (in the preload)."""
+    from . import __version__
+
+    record = {
+        "tisim_version": __version__,
+        "scene": scene.name,
+        "mode": "vibration",
+        "converged": False,
+        "complete": True,
+        "failure": failure,
+        "band_values": {},
+        "total_steps": 0,
+        "wall_time_s": 0.0,
+        "scene_parameters": scene_to_dict(scene),
+    }
+    Path(outdir).mkdir(parents=True, exist_ok=True)
+    atomic_write_text(Path(outdir) / "summary.json", json.dumps(record, indent=2, default=_json_default))
 
 
 def write(res: VibrationResult, outdir) -> Path:
