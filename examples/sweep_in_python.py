@@ -15,7 +15,7 @@ from pathlib import Path
 
 import tisim
 from tisim.scene import parse_yaml
-from tisim.sweep import sweep
+
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -39,7 +39,7 @@ def main(argv=None) -> Path:
         ("bubbles.0.membrane.thickness", ["0.2e-3", "0.3e-3"]),
         ("gas.initial_pressure_ratio", ["0", "0.3", "0.7"]),
     ]
-    res = sweep(scene, params, args.outdir, jobs=2)
+    res = tisim.run_sweep(scene, params, args.outdir, jobs=2)
 
     import matplotlib
 

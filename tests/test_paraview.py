@@ -103,7 +103,12 @@ def test_vtu_round_trip(tmp_path):
         assert float(ds.get("timestep")) == pytest.approx(res.displacement[k])
         path = pvd.parent / ds.get("file")
         root = ET.parse(path).getroot()
-        assert root.get("type") == "UnstructuredGrid"
+        assert root.tag == "VTKFile" and root.get("type") == "UnstructuredGrid" and root.get("byte_order")
+        piece = root.find("UnstructuredGrid/Piece")
+        assert int(piece.get("NumberOfPoints")) == res.model.n_nodes
+        assert int(piece.get("NumberOfCells")) == res.model.n_elems + len(res.model.seg_nodes)
+        arrays = {a.get("Name") for a in piece.iter("DataArray")}
+        assert {"connectivity", "offsets", "types"} <= arrays  # the cell arrays ParaView requires
         mesh = meshio.read(path)
         u = res.frames_u[k]
         assert np.allclose(mesh.points[:, :2], m.node_X + u, rtol=0, atol=1e-12)
