@@ -15,6 +15,7 @@ import copy
 import dataclasses
 import io
 import math
+import os
 import subprocess
 import sys
 import time
@@ -32,7 +33,7 @@ from tisim.model import build_model
 from tisim.scene import SceneError, load_scene
 
 SHIPPED = {p.name: yaml.safe_load(p.read_text()) for p in sorted(SCENES.glob("*.yaml"))}
-FUZZ_EXAMPLES = 600
+FUZZ_EXAMPLES = int(os.environ.get("TISIM_FUZZ_EXAMPLES", "600"))  # more for a local hunt
 PER_CASE_S = 10.0
 
 JUNK = st.one_of(

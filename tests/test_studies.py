@@ -49,7 +49,7 @@ class FakeRuns:
     def __init__(self, k):
         self.k, self.calls = k, []
 
-    def __call__(self, cases, outdir, jobs=None, progress=None):
+    def __call__(self, cases, outdir, jobs=None, progress=None, force=False):
         self.calls.append([float(c.params[0][1]) for c in cases])
         out = []
         for c in cases:
@@ -97,7 +97,7 @@ def test_search_rejects_a_bad_range_and_a_tangent_without_force(tmp_path):
 
 def test_search_where_no_run_converges_says_so(monkeypatch, tmp_path):
     class Failing(FakeRuns):
-        def __call__(self, cases, outdir, jobs=None, progress=None):
+        def __call__(self, cases, outdir, jobs=None, progress=None, force=False):
             out = super().__call__(cases, outdir, jobs, progress)
             for r in out:
                 r.summary["converged"] = False
@@ -115,7 +115,7 @@ def test_search_narrows_past_a_failed_run(monkeypatch, tmp_path):
     failed value and the best one and still converges to the tolerance."""
 
     class FailingNear(FakeRuns):
-        def __call__(self, cases, outdir, jobs=None, progress=None):
+        def __call__(self, cases, outdir, jobs=None, progress=None, force=False):
             out = super().__call__(cases, outdir, jobs, progress)
             for r in out:
                 r.summary["converged"] = not (0.04 < float(r.case.params[0][1]) < 0.05)

@@ -623,6 +623,7 @@ def apply_override(data: dict, assignment: str, source: str = "--set") -> None:
 
 
 MAX_SCENE_BYTES = 2**20
+MAX_ELEMENTS = 10**6  # a 0.01 mm mesh of the default section; beyond it a run would take days
 
 
 def load_scene(path_or_dict: Union[str, Path, dict, Scene], overrides: list[str] | tuple = ()) -> Scene:
@@ -727,6 +728,13 @@ def check_geometry(scene: Scene) -> None:
                 f"skin layers ({skin:g} m) must be thinner than 0.8x the smallest "
                 f"curvature radius of the section ({rmin:g} m)",
             )
+        if 0.0 < ft.nail.thickness < ft.layers.outer_skin.thickness:
+            _fail(
+                ctx,
+                "fingertip.nail.thickness",
+                f"expected 0 (no nail) or at least the outer skin thickness "
+                f"({ft.layers.outer_skin.thickness:g} m), got {ft.nail.thickness:g}",
+            )
         if ft.nail.thickness >= skin:
             _fail(
                 ctx,
@@ -743,6 +751,14 @@ def check_geometry(scene: Scene) -> None:
             )
         if h > ft.height / 8:
             _fail(ctx, "mesh.element_size", f"expected <= fingertip.height/8 = {ft.height / 8:g} m, got {h:g}")
+        n_elems = math.pi * ft.width * ft.height / 4 / h**2
+        if n_elems > MAX_ELEMENTS:
+            h_min = math.sqrt(math.pi * ft.width * ft.height / 4 / MAX_ELEMENTS)
+            _fail(
+                ctx,
+                "mesh.element_size",
+                f"expected >= {h_min:.3g} m: {h:g} m gives about {n_elems:.3g} elements (limit {MAX_ELEMENTS:.0e})",
+            )
     if ft is not None and scene.probe is not None:
         _fail(ctx, "probe", "a probe replaces the fingertip: set fingertip: null")
     if scene.half:
@@ -797,6 +813,28 @@ def check_geometry(scene: Scene) -> None:
     for (lo0, hi0, i0), (lo1, hi1, i1) in zip(spans, spans[1:]):
         if lo1 < hi0:
             _fail(ctx, f"bubbles[{i1}]", f"overlaps bubbles[{i0}] (x ranges [{lo0:g}, {hi0:g}] and [{lo1:g}, {hi1:g}])")
+    _check_meshable(scene)
+
+
+def _check_meshable(scene: Scene) -> None:
+    """Build the geometry: what the mesh builders refuse is an input error, not a crash later."""
+    from .mesh.bubble import build_bubble_geometry
+    from .mesh.fingertip import build_fingertip_mesh
+
+    h, ft = scene.mesh.element_size, scene.fingertip
+    if ft is not None and ft.mesh_file is None:
+        try:
+            build_fingertip_mesh(ft, h, scene.half)
+        except ValueError as exc:
+            _fail(scene.source, "fingertip", str(exc))
+    for i, bub in enumerate(scene.bubbles):
+        try:
+            if len(build_bubble_geometry(bub, h, scene.half).node_X) > MAX_ELEMENTS:
+                _fail(scene.source, "mesh.element_size", f"bubbles[{i}] would get over {MAX_ELEMENTS:.0e} segments")
+        except ValueError as exc:
+            if isinstance(exc, SceneError):
+                raise
+            _fail(scene.source, f"bubbles[{i}]", str(exc))
 
 
 def _check_vibration(scene: Scene) -> None:
