@@ -12,6 +12,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -61,6 +62,37 @@ def test_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_table(tmp_path):
     for name, text in finished.items():  # complete cases were read back, not rerun (same wall time)
         assert (out / name / "summary.json").read_text() == text
     print(f"killed after {len(finished)} of 6 cases; resumed table equals the uninterrupted one")
+
+
+def test_sigterm_stops_a_sweep_and_its_workers(tmp_path):
+    out = tmp_path / "sw"
+    slow = SWEEP[:-1] + ["loading.increments=15"]  # cases of about 10 s: a stop that waited for them would show
+    p = subprocess.Popen(RUN + slow + ["-o", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t0 = time.time()
+    while not list(out.glob("*/history.csv")) and time.time() - t0 < 300:  # a case done, the next ones running
+        time.sleep(0.2)
+    time.sleep(1.0)
+    workers = [
+        int(c) for c in subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True, text=True).stdout.split()
+    ]
+    assert workers, "the sweep runs its cases in worker processes"
+    p.send_signal(signal.SIGTERM)  # the main process only: it must stop its workers itself
+    t_sig = time.time()
+    stdout, stderr = p.communicate(timeout=120)
+    assert time.time() - t_sig < 4.0, "the sweep waited for its running cases instead of stopping them"
+    assert p.returncode == 130, stderr
+    assert "cases complete in" in stdout and "Traceback" not in stderr
+    assert not (out / "sweep.csv").exists()
+    time.sleep(1.0)
+    alive = [w for w in workers if Path(f"/proc/{w}").exists() and "Z" not in _state(w)]
+    assert not alive, f"worker processes left running: {alive}"
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
+    except OSError:
+        return "Z"
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])

@@ -216,7 +216,7 @@ def _sweep(args) -> int:
     out = _default_out(args, args.scene, "sweep")
     n_cases = math.prod(len(v) for _, v in params)
     with Progress(n_cases, "sweep", args.quiet, unit="case") as bar:
-        res = sweep(
+        res = _interruptible(out, n_cases, sweep)(
             args.scene,
             params,
             out,
@@ -232,6 +232,21 @@ def _sweep(args) -> int:
         + (f"; not converged: {', '.join(failed)}" if failed else "")
     )
     return EXIT_NUMERICAL if failed else EXIT_OK
+
+
+def _interruptible(out: Path, n_cases: int, fn):
+    """`fn` with Ctrl-C / SIGTERM reported as how many cases in `out` are complete (the
+    workers are stopped by run_cases); the CLI then exits 130."""
+
+    def call(*a, **kw):
+        try:
+            return fn(*a, **kw)
+        except KeyboardInterrupt:
+            done = sum(1 for p in out.glob("*/summary.json") if '"complete": false' not in p.read_text())
+            print(f"interrupted: {done} of {n_cases} cases complete in {out}; rerun the same command to finish")
+            raise
+
+    return call
 
 
 def _optimize(args) -> int:
