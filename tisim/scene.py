@@ -457,8 +457,14 @@ def _check_number(value, meta, ctx, path, integer=False):
     kind = "an integer" if integer else "a number"
     if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
         _fail(ctx, path, f"expected {kind}{_unit(meta)}, got {_describe(value)}")
-    if not math.isfinite(value):
-        _fail(ctx, path, f"expected a finite number{_unit(meta)}, got {value}")
+    if integer and abs(value) >= 2**31:  # kernels take 32-bit integers
+        _fail(ctx, path, f"expected an integer of magnitude below 2^31, got {_describe(value)}")
+    try:
+        finite = math.isfinite(value)
+    except OverflowError:  # an integer too large for a float
+        finite = False
+    if not finite:
+        _fail(ctx, path, f"expected a finite number{_unit(meta)}, got {_describe(value)}")
     lo, hi = meta.get("lo"), meta.get("hi")
     if lo is not None and (value < lo or (meta.get("lo_open") and value == lo)):
         _fail(ctx, path, f"expected {'>' if meta.get('lo_open') else '>='} {lo:g}{_unit(meta)}, got {value:g}")
