@@ -23,6 +23,7 @@ EPILOG = """examples:
   tisim run scenes/single_bubble.yaml
   tisim run scenes/single_bubble.yaml -o out/p07 --set gas.initial_pressure_ratio=0.7
   tisim run scenes/double_bubble.yaml --set mesh.element_size=0.3e-3 --set bubbles.0.base=free
+  tisim run scenes/own_mesh.yaml -o out/own --force        (a gmsh section; --force: reuse a folder)
   tisim sweep scenes/single_bubble.yaml --param gas.initial_pressure_ratio=0,0.3,0.7 -j 2
   tisim sweep scenes/single_bubble.yaml --param gas.initial_pressure_ratio=0,0.3,0.7 --scheduler tcp://head:8786
   tisim optimize scenes/single_bubble.yaml --param gas.initial_pressure_ratio --range 0,0.8
