@@ -241,6 +241,11 @@ def _distance_to_chain(P, C, closed: bool) -> np.ndarray:
     a = C if closed else C[:-1]
     b = np.roll(C, -1, 0) if closed else C[1:]
     ab = b - a
-    t = np.clip(np.einsum("nsi,si->ns", P[:, None] - a[None], ab) / np.sum(ab * ab, axis=1), 0.0, 1.0)
-    q = a[None] + t[..., None] * ab[None]
-    return np.min(np.linalg.norm(P[:, None] - q, axis=2), axis=1)
+    out = np.empty(len(P))
+    chunk = max(1, 2_000_000 // max(len(a), 1))  # bounded memory for large meshes
+    for s in range(0, len(P), chunk):
+        p = P[s : s + chunk]
+        t = np.clip(np.einsum("nsi,si->ns", p[:, None] - a[None], ab) / np.sum(ab * ab, axis=1), 0.0, 1.0)
+        q = a[None] + t[..., None] * ab[None]
+        out[s : s + chunk] = np.min(np.linalg.norm(p[:, None] - q, axis=2), axis=1)
+    return out
