@@ -116,11 +116,21 @@ def test_no_zero_energy_modes(name, distortion):
     assert ev[~zero].min() > 1e-3 * MATERIALS[name].shear_modulus  # hourglass modes carry ~mu stiffness
 
 
-@pytest.mark.parametrize("name", MATERIALS)
-def test_patch_test_uniform_strain_is_exact(name):
-    """Distorted 3x3 patch, boundary nodes on a homogeneous finite deformation: the interior
-    nodes must relax onto the same homogeneous field (uniform strain exactly represented)."""
+def _patch(cells: str):
+    """Distorted 3x3 patch as quads, or as two triangles per quad run as collapsed quads
+    (a, b, c, c), the way imported meshes carry triangles."""
     X, quads = block_mesh(3 * H, 3 * H, 3, 3, distortion=0.3, seed=11)
+    if cells == "triangles":
+        quads = np.concatenate([quads[:, [0, 1, 2, 2]], quads[:, [0, 2, 3, 3]]])
+    return X, quads
+
+
+@pytest.mark.parametrize("cells", ["quads", "triangles"])
+@pytest.mark.parametrize("name", MATERIALS)
+def test_patch_test_uniform_strain_is_exact(name, cells):
+    """Boundary nodes on a homogeneous finite deformation: the interior nodes must relax onto
+    the same homogeneous field (uniform strain exactly represented)."""
+    X, quads = _patch(cells)
     bnd = block_boundary(3, 3)["outline"]
     fixed = np.zeros((len(X), 2), bool)
     fixed[bnd] = True
@@ -137,22 +147,9 @@ def test_patch_test_uniform_strain_is_exact(name):
 
 
 @pytest.mark.parametrize("name", MATERIALS)
-def test_collapsed_quad_triangles_pass_the_patch_test_and_rigid_motions(name):
-    """Triangles from imported meshes run as collapsed quads (a, b, c, c): uniform strain
-    exact, rigid motion force free, forces the energy gradient."""
-    X, quads = block_mesh(3 * H, 3 * H, 3, 3, distortion=0.3, seed=11)
-    tris = np.concatenate([quads[:, [0, 1, 2, 2]], quads[:, [0, 2, 3, 3]]])
-    bnd = block_boundary(3, 3)["outline"]
-    fixed = np.zeros((len(X), 2), bool)
-    fixed[bnd] = True
-    A = np.array([[0.08, 0.03], [-0.02, -0.05]])
-    exact = X @ A.T
-    h = Harness(block_model(X, tris, [MATERIALS[name]], H, fixed=fixed), scene=tight_scene())
-    stats, u = h.solve(np.where(fixed, exact, 0.0))
-    assert stats.converged
-    interior = np.setdiff1d(np.arange(len(X)), bnd)
-    np.testing.assert_allclose(u[interior], exact[interior], atol=1e-6 * H)
-
+def test_collapsed_quad_triangles_are_force_free_in_rigid_motion_and_conservative(name):
+    """Triangles as collapsed quads: rigid motion force free, forces the energy gradient."""
+    X, tris = _patch("triangles")
     free = Harness(block_model(X, tris, [MATERIALS[name]], H), scene=tight_scene())
     R = rotation(0.7)
     r, _ = free.residual(X @ R.T - X + np.array([2e-4, -1e-4]))

@@ -209,45 +209,35 @@ def _default_out(args, scene_path: str, command: str) -> Path:
 
 
 def _sweep(args) -> int:
-    from .sweep import case_reporter, parse_param, sweep
+    from .sweep import case_reporter, count_complete, parse_param, sweep
 
     from .progress import Progress
 
     params = [parse_param(t) for t in args.param]
     out = _default_out(args, args.scene, "sweep")
     n_cases = math.prod(len(v) for _, v in params)
-    with Progress(n_cases, "sweep", args.quiet, unit="case") as bar:
-        res = _interruptible(out, n_cases, sweep)(
-            args.scene,
-            params,
-            out,
-            args.jobs,
-            args.overrides,
-            case_reporter(bar.say, bar.step),
-            args.scheduler,
-            force=args.force,
-        )
+    try:
+        with Progress(n_cases, "sweep", args.quiet, unit="case") as bar:
+            res = sweep(
+                args.scene,
+                params,
+                out,
+                args.jobs,
+                args.overrides,
+                case_reporter(bar.say, bar.step),
+                args.scheduler,
+                force=args.force,
+            )
+    except KeyboardInterrupt:  # run_cases has stopped the workers
+        done = count_complete(out)
+        print(f"interrupted: {done} of {n_cases} cases complete in {out}; rerun the same command to finish")
+        raise
     failed = [c.case.name for c in res.cases if not c.converged]
     print(
         f"sweep: {len(res.cases)} cases -> {out / 'sweep.csv'}"
         + (f"; not converged: {', '.join(failed)}" if failed else "")
     )
     return EXIT_NUMERICAL if failed else EXIT_OK
-
-
-def _interruptible(out: Path, n_cases: int, fn):
-    """`fn` with Ctrl-C / SIGTERM reported as how many cases in `out` are complete (the
-    workers are stopped by run_cases); the CLI then exits 130."""
-
-    def call(*a, **kw):
-        try:
-            return fn(*a, **kw)
-        except KeyboardInterrupt:
-            done = sum(1 for p in out.glob("*/summary.json") if '"complete": false' not in p.read_text())
-            print(f"interrupted: {done} of {n_cases} cases complete in {out}; rerun the same command to finish")
-            raise
-
-    return call
 
 
 def _optimize(args) -> int:

@@ -15,9 +15,8 @@ from .kernels.contact import FLAG_MEMBRANE, FLAG_PLATE, FLAG_PROBE, FLAG_SKIN, F
 from .kernels.diag import GROUP_BONE, GROUP_FREE, GROUP_SUPPORT, GROUP_SYMMETRY
 from .kernels.membrane import MIRROR_FIRST, MIRROR_LAST, MIRROR_NONE
 from .mesh.bubble import BubbleGeometry, build_bubble_geometry
-from .mesh.fingertip import LAYER_NAMES, build_fingertip_mesh
-from .mesh.imported import read_fingertip_mesh
-from .scene import LinearElastic, MooneyRivlin, Scene, mesh_tags
+from .mesh.fingertip import LAYER_NAMES, section_mesh
+from .scene import LinearElastic, MooneyRivlin, Scene
 
 _CORNERS = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
 _GAUSS = _CORNERS / np.sqrt(3.0)
@@ -130,10 +129,7 @@ class SolidPart:
 
 def fingertip_part(ft, element_size: float, half: bool, bottom: float) -> SolidPart:
     """The layered fingertip mesh (built in, or from `ft.mesh_file`) with its lowest point at y = `bottom`."""
-    if ft.mesh_file is not None:
-        fm = read_fingertip_mesh(ft.mesh_file, ft.mesh_scale, half, ft.center_x, mesh_tags(ft))
-    else:
-        fm = build_fingertip_mesh(ft, element_size, half)
+    fm = section_mesh(ft, element_size, half)
     X = fm.node_X + np.array([0.0, bottom - fm.node_X[:, 1].min()])
     n = len(X)
     fixed = np.zeros((n, 2), bool)

@@ -716,14 +716,7 @@ def check_geometry(scene: Scene) -> None:
     ctx = scene.source
     ft = scene.fingertip
     h = scene.mesh.element_size
-    if ft is not None and ft.mesh_file is not None:
-        from .mesh.imported import MeshFileError, read_fingertip_mesh
-
-        try:
-            read_fingertip_mesh(ft.mesh_file, ft.mesh_scale, scene.half, ft.center_x, mesh_tags(ft))
-        except MeshFileError as exc:
-            _fail(ctx, "fingertip.mesh_file", str(exc))
-    elif ft is not None:
+    if ft is not None and ft.mesh_file is None:  # an own mesh is checked when it is read (_check_meshable)
         a, b = ft.width / 2, ft.height / 2
         skin = ft.layers.outer_skin.thickness + ft.layers.inner_skin.thickness
         rmin = min(a * a / b, b * b / a)  # smallest radius of curvature of the outer ellipse
@@ -823,24 +816,27 @@ def check_geometry(scene: Scene) -> None:
 
 
 def _check_meshable(scene: Scene) -> None:
-    """Build the geometry: what the mesh builders refuse is an input error, not a crash later."""
+    """Build the geometry: what the mesh builders (or an own mesh file) refuse is an input error,
+    not a crash later."""
     from .mesh.bubble import build_bubble_geometry
-    from .mesh.fingertip import build_fingertip_mesh
+    from .mesh.fingertip import section_mesh
+    from .mesh.imported import MeshFileError
 
     h, ft = scene.mesh.element_size, scene.fingertip
-    if ft is not None and ft.mesh_file is None:
+    if ft is not None:
         try:
-            build_fingertip_mesh(ft, h, scene.half)
+            section_mesh(ft, h, scene.half)
+        except MeshFileError as exc:
+            _fail(scene.source, "fingertip.mesh_file", str(exc))
         except ValueError as exc:
             _fail(scene.source, "fingertip", str(exc))
     for i, bub in enumerate(scene.bubbles):
         try:
-            if len(build_bubble_geometry(bub, h, scene.half).node_X) > MAX_ELEMENTS:
-                _fail(scene.source, "mesh.element_size", f"bubbles[{i}] would get over {MAX_ELEMENTS:.0e} segments")
+            n_nodes = len(build_bubble_geometry(bub, h, scene.half).node_X)
         except ValueError as exc:
-            if isinstance(exc, SceneError):
-                raise
             _fail(scene.source, f"bubbles[{i}]", str(exc))
+        if n_nodes > MAX_ELEMENTS:
+            _fail(scene.source, "mesh.element_size", f"bubbles[{i}] would get over {MAX_ELEMENTS:.0e} segments")
 
 
 def _check_vibration(scene: Scene) -> None:

@@ -261,15 +261,27 @@ def _run_on_cluster(address: str, args: dict, first: int, finished) -> None:
             finished(done, futures[fut], *fut.result())
 
 
-def holds_other_run(case_dir: Path, scene) -> bool:
-    """`case_dir` holds a complete run (summary.json, not interrupted) of another scene or
-    tisim version: replacing it would destroy someone's results."""
+def _read_summary(case_dir: Path) -> dict | None:
+    """The case's summary.json, or None if there is none (yet) or it is unreadable."""
     try:
         summary = json.loads((case_dir / "summary.json").read_text())
     except (OSError, ValueError):
-        return False  # nothing, or a run killed before its summary: safe to redo
-    if not isinstance(summary, dict) or summary.get("complete", True) is False:
-        return False
+        return None
+    return summary if isinstance(summary, dict) else None
+
+
+def count_complete(outdir: Path) -> int:
+    """Case folders in `outdir` holding a complete (not interrupted) run."""
+    summaries = (_read_summary(d) for d in Path(outdir).iterdir() if d.is_dir()) if Path(outdir).is_dir() else ()
+    return sum(1 for s in summaries if s is not None and s.get("complete", True) is not False)
+
+
+def holds_other_run(case_dir: Path, scene) -> bool:
+    """`case_dir` holds a complete run (summary.json, not interrupted) of another scene or
+    tisim version: replacing it would destroy someone's results."""
+    summary = _read_summary(case_dir)
+    if summary is None or summary.get("complete", True) is False:
+        return False  # nothing, a run killed before its summary, or an interrupted one: safe to redo
     same = summary.get("tisim_version") == __version__ and _same_scene(summary.get("scene_parameters"), scene)
     return not same
 
@@ -284,8 +296,10 @@ def load_complete(case_dir: Path, scene) -> tuple[dict, dict] | None:
     """(summary, history) of a finished run of exactly this scene by this tisim version in
     `case_dir`, else None. summary.json is written last, so its presence marks a complete
     folder; the scene parameters must match exactly."""
+    summary = _read_summary(case_dir)
+    if summary is None:
+        return None
     try:
-        summary = json.loads((case_dir / "summary.json").read_text())
         vib = summary.get("mode") == "vibration"
         table, marker = ("spectrum.csv", "spectrum.csv") if vib else ("history.csv", "fields.npz")
         if summary.get("tisim_version") != __version__ or not (case_dir / marker).is_file():
@@ -328,8 +342,7 @@ def _run_case(scene: SceneSource, assignments: list[str], outdir: str):
         try:
             res = simulate_vibration(s, outdir, say=lambda msg: None)
         except NumericalFailure as exc:  # in the preload: recorded in sweep.csv and the case's summary.json
-            write_failed_summary(s, outdir, str(exc))
-            return json.loads((Path(outdir) / "summary.json").read_text()), {}
+            return write_failed_summary(s, outdir, str(exc)), {}
         write(res, outdir)
         rows = spectrum_rows(res)
         return summary(res), {k: np.array([r[k] for r in rows]) for k in (rows[0] if rows else {})}

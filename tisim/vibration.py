@@ -567,8 +567,9 @@ def summary(res: VibrationResult) -> dict:
     return out
 
 
-def write_failed_summary(scene: Scene, outdir, failure: str) -> None:
-    """summary.json of a vibration run that failed before its first frequency (in the preload)."""
+def write_failed_summary(scene: Scene, outdir, failure: str) -> dict:
+    """Write (and return) the summary.json record of a vibration run that failed before its first
+    frequency (in the preload)."""
     from . import __version__
 
     record = {
@@ -585,6 +586,7 @@ def write_failed_summary(scene: Scene, outdir, failure: str) -> None:
     }
     Path(outdir).mkdir(parents=True, exist_ok=True)
     atomic_write_text(Path(outdir) / "summary.json", json.dumps(record, indent=2, default=_json_default))
+    return record
 
 
 def write(res: VibrationResult, outdir) -> Path:

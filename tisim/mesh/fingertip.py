@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scene import Fingertip
+from ..scene import Fingertip, mesh_tags
 
 OUTER_SKIN, INNER_SKIN, SUBCUTANEOUS, NAIL = 0, 1, 2, 3
 LAYER_NAMES = ("outer_skin", "inner_skin", "subcutaneous", "nail")
@@ -159,6 +159,16 @@ def build_fingertip_mesh(ft: Fingertip, element_size: float, half: bool) -> Fing
         surface_closed=not half,
         symmetry_nodes=np.sort(sym).astype(np.int64),
     )
+
+
+def section_mesh(ft: Fingertip, element_size: float, half: bool) -> FingertipMesh:
+    """The fingertip section of a scene: read from `ft.mesh_file` when given (mesh/imported.py),
+    else the built-in O-grid. ValueError (MeshFileError for a bad file) if it cannot be meshed."""
+    if ft.mesh_file is not None:
+        from .imported import read_fingertip_mesh  # imported.py builds on this module
+
+        return read_fingertip_mesh(ft.mesh_file, ft.mesh_scale, half, ft.center_x, mesh_tags(ft))
+    return build_fingertip_mesh(ft, element_size, half)
 
 
 def _signed_quad_area(X: np.ndarray, quads: np.ndarray) -> np.ndarray:
