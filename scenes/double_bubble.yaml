@@ -90,3 +90,4 @@ solver:
   mass_safety: 1.0
   parallel: auto
   extrapolate: true
+  extrapolation_order: 2                  # quadratic start guess through the last three converged states

@@ -141,3 +141,33 @@ def test_failed_inflation_is_ramped_in_pressure_steps(single, monkeypatch):
     area, area_single = (x.summary["cells"][0]["inflated_area_m2"] for x in (r, single))
     np.testing.assert_allclose(area, area_single, rtol=1e-5)  # within the relaxation tolerance
     np.testing.assert_allclose(r.force, single.force, rtol=2e-3)
+
+
+def test_lagrange_start_guess_is_exact_for_polynomial_paths():
+    """The start guess through the last converged states reproduces any path of its order
+    exactly (here u(d) quadratic, uneven spacing as after a halved increment); its weights
+    sum to 1, so rigid translations are kept."""
+    from tisim.quasistatic import _lagrange_weight
+
+    rng = np.random.default_rng(3)
+    a, b, c = rng.normal(size=(3, 7, 2))
+    path = lambda d: a + b * d + c * d * d  # noqa: E731
+    states = [(d, path(d)) for d in (0.6e-3, 0.5e-3, 0.2e-3)]  # newest first
+    for t in (0.8e-3, 0.7e-3, 1.1e-3):
+        w = [_lagrange_weight(states, i, t) for i in range(3)]
+        guess = sum(wi * ui for wi, (_, ui) in zip(w, states))
+        np.testing.assert_allclose(guess, path(t), rtol=1e-10, atol=1e-12)
+        assert sum(w) == pytest.approx(1.0, abs=1e-12)
+    linear = states[:2]
+    w = [_lagrange_weight(linear, i, 0.8e-3) for i in range(2)]
+    assert w == pytest.approx([3.0, -2.0])  # u0 + (u0 - u1) * step / (d0 - d1)
+
+
+def test_quadratic_start_guess_keeps_the_curve_and_saves_steps(single):
+    """solver.extrapolation_order 2 (the default) against 1: the same curve within the
+    relaxation tolerance (2e-3, as the balance tests), fewer relaxation steps on this coarse
+    mesh (measured: see docs/performance.md for the full-resolution figures)."""
+    linear = run("single_bubble", "solver.extrapolation_order=1")
+    assert linear.converged and single.converged
+    np.testing.assert_allclose(single.force[1:], linear.force[1:], rtol=2e-3)
+    assert single.summary["total_steps"] < linear.summary["total_steps"]

@@ -60,6 +60,15 @@ def held_force(model, diag: np.ndarray) -> float:
     return -diag[D.D_PROBE_FY] * model.force_factor
 
 
+def _lagrange_weight(states: list, i: int, t: float) -> float:
+    """Weight of states[i] in the Lagrange polynomial through the (d, u) `states` at d = t."""
+    w = 1.0
+    for j, (dj, _) in enumerate(states):
+        if j != i:
+            w *= (t - dj) / (states[i][0] - dj)
+    return w
+
+
 class QuasiStaticRun:
     """State of one quasi-static run on the device: the stages (inflate, place, load) and the converged
     rows and frames they record, turned into a `Result` at the end."""
@@ -236,17 +245,18 @@ class QuasiStaticRun:
         return stats, stats.steps
 
     def _start_from(self, target: float) -> None:
-        """Start guess: the linear continuation of the last two converged states; without them
-        the fingertip below the bone is shifted by the step times w, w falling linearly from 1
-        at the bone to 0 at the lowest skin point (moving only the bone would crush the first
-        ring of tissue when the step exceeds the element size)."""
+        """Start guess: the polynomial (solver.extrapolation_order) through the last converged
+        states at distinct displacements, evaluated at `target`; with only one, the fingertip
+        below the bone is shifted by the step times w, w falling linearly from 1 at the bone to
+        0 at the lowest skin point (moving only the bone would crush the first ring of tissue
+        when the step exceeds the element size)."""
         m, s, dev = self.model, self.scene, self.dev
         d0, u = self.reached[-1]
         step = target - d0
         guess = u.copy()
-        if s.solver.extrapolate and len(self.reached) >= 2 and self.reached[-2][0] < d0:
-            d_prev, u_prev = self.reached[-2]
-            guess = u + (u - u_prev) * (step / (d0 - d_prev))
+        states = self._last_distinct(s.solver.extrapolation_order + 1) if s.solver.extrapolate else []
+        if len(states) >= 2:
+            guess = sum(_lagrange_weight(states, i, target) * ui for i, (_, ui) in enumerate(states))
             guess[m.node_fixed] = u[m.node_fixed]
         elif m.has_solid and step != 0.0:
             y = m.node_X[: m.n_finger_nodes, 1] + u[: m.n_finger_nodes, 1]
@@ -260,6 +270,16 @@ class QuasiStaticRun:
         dev.put("node_u", guess)
         if s.probe is not None:
             dev.set_params(PROBE_Y=self.probe_y0 - target)
+
+    def _last_distinct(self, n: int) -> list:
+        """Up to n latest converged (displacement, node_u) at distinct displacements, newest first."""
+        out: list = []
+        for d, u in reversed(self.reached):
+            if all(d != e for e, _ in out):
+                out.append((d, u))
+            if len(out) == n:
+                break
+        return out
 
     _STATE = ("node_u", "slave_friction", "slave_candidate")
 

@@ -381,7 +381,10 @@ class Solver:
     parallel: Literal["auto", "serial", "parallel"] = _f(
         "auto", "serial: many steps per kernel call; parallel: one launch per step"
     )
-    extrapolate: bool = _f(True, "start each increment from a linear extrapolation of the last two")
+    extrapolate: bool = _f(True, "start each increment from an extrapolation of the last converged states")
+    extrapolation_order: int = _f(
+        2, "order of that extrapolation: 1 linear (last two states), 2 quadratic (last three)", "", lo=1, hi=2
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
