@@ -171,3 +171,11 @@ def test_quadratic_start_guess_keeps_the_curve_and_saves_steps(single):
     assert linear.converged and single.converged
     np.testing.assert_allclose(single.force[1:], linear.force[1:], rtol=2e-3)
     assert single.summary["total_steps"] < linear.summary["total_steps"]
+
+
+def test_unoptimised_kernels_give_the_same_curve(single):
+    """solver.kernel_optimization false (Taichi's IR passes off, LLVM still on; compiles ~7x
+    faster): the same coarse curve, to the relaxation tolerance."""
+    fast = run("single_bubble", "solver.kernel_optimization=false")
+    assert fast.converged, fast.failure
+    np.testing.assert_allclose(fast.force[1:], single.force[1:], rtol=2e-3)

@@ -46,7 +46,9 @@ def simulate(scene, progress: Progress = None) -> Result:
     converged increment is kept."""
     scene = load_scene(scene) if not isinstance(scene, Scene) else scene
     t0 = time.perf_counter()
-    arch = init_taichi(scene.solver.arch, scene.solver.precision, scene.solver.threads)
+    arch = init_taichi(
+        scene.solver.arch, scene.solver.precision, scene.solver.threads, scene.solver.kernel_optimization
+    )
     model = build_model(scene)
     run = QuasiStaticRun(scene, model, DeviceArrays(model, scene.solver.precision), progress)
     run.execute()

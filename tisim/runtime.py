@@ -8,12 +8,15 @@ _ARCH = {"cpu": "cpu", "gpu": "gpu", "cuda": "cuda", "vulkan": "vulkan", "metal"
 _current: tuple | None = None
 
 
-def init_taichi(arch: str = "cpu", precision: str = "f64", threads: int = 2) -> str:
+def init_taichi(arch: str = "cpu", precision: str = "f64", threads: int = 2, optimize: bool = True) -> str:
     """Initialise Taichi if the requested settings differ from the running ones.
     Re-initialising discards all Taichi arrays, so results are kept as numpy.
+    `optimize` False skips Taichi's own IR optimisations (LLVM still optimises): the step
+    kernel then compiles in ~3 s instead of ~22 s on an empty offline cache and runs ~4 %
+    slower (measured, docs/performance.md); the offline cache keeps both variants apart.
     Returns the arch actually in use (a GPU request falls back to the CPU)."""
     global _current
-    key = (arch, precision, threads)
+    key = (arch, precision, threads, optimize)
     if _current != key:
         ti.init(
             arch=getattr(ti, _ARCH[arch]),
@@ -23,6 +26,7 @@ def init_taichi(arch: str = "cpu", precision: str = "f64", threads: int = 2) -> 
             offline_cache=True,
             log_level=ti.ERROR,
             random_seed=0,
+            advanced_optimization=optimize,
         )
         _current = key
     return str(ti.lang.impl.current_cfg().arch).split(".")[-1]

@@ -385,6 +385,9 @@ class Solver:
     extrapolation_order: int = _f(
         2, "order of that extrapolation: 1 linear (last two states), 2 quadratic (last three)", "", lo=1, hi=2
     )
+    kernel_optimization: bool = _f(
+        True, "Taichi IR optimisations (false: kernels compile ~7x faster on an empty cache, steps ~4 % slower)"
+    )
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -369,7 +369,7 @@ class Shaker:
 def prepare(scene: Scene, outdir: Path | None, say=print) -> Shaker:
     """Model, preload (computed, or read from outdir/preload.npz) and stable step."""
     outdir = Path(outdir) if outdir is not None else None
-    init_taichi(scene.solver.arch, scene.solver.precision, scene.solver.threads)
+    init_taichi(scene.solver.arch, scene.solver.precision, scene.solver.threads, scene.solver.kernel_optimization)
     model = build_model(scene)
     dev = DeviceArrays(model, scene.solver.precision)
     preload, qs = _run_preload(scene, model, dev, outdir, say)
