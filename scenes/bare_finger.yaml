@@ -76,4 +76,4 @@ solver:
   parallel: auto
   extrapolate: true
   extrapolation_order: 2                  # quadratic start guess through the last three converged states
-  kernel_optimization: true                # false: compile ~7x faster on an empty kernel cache, step ~4 % slower
+  kernel_optimization: true               # false: compile ~7x faster on an empty kernel cache, step ~4 % slower
