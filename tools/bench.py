@@ -333,6 +333,16 @@ def section_curve(repeat: int, warm_compile: float | None) -> dict:
     }
     if warm_compile is not None:
         out["run_wall_minus_kernel_load_s"] = stats([w - warm_compile for w in inner])
+    # the same curve with Taichi's IR optimisations off: faster compile, slower steps
+    fast_set = ["solver.kernel_optimization=false"]
+    fast = [_tisim_run(SCENE, fast_set) for _ in range(repeat)]
+    with tempfile.TemporaryDirectory() as cache:
+        fast_cold_wall, _ = _tisim_run(SCENE, fast_set, env=dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache))
+    out["unoptimised_kernels"] = {
+        "process_wall_s": stats([w for w, _ in fast]),
+        "run_wall_s": stats([x["wall_time_s"] for _, x in fast]),
+        "cold_cache_process_wall_s": fast_cold_wall,
+    }
     return out
 
 
@@ -422,6 +432,11 @@ def table(res: dict) -> str:
                 if "run_wall_minus_kernel_load_s" in r
                 else ""
             )
+        )
+        f = r["unoptimised_kernels"]
+        lines.append(
+            f"  with solver.kernel_optimization false: {fmt(f['process_wall_s'], 's', digits=3)} process wall, "
+            f"cold cache {f['cold_cache_process_wall_s']:.3g} s"
         )
     if "reproduce" in res:
         r = res["reproduce"]
