@@ -114,3 +114,15 @@ def test_material_bulk_from_poisson_ratio():
                 }
             }
         )
+
+
+def test_control_characters_from_the_input_stay_on_one_line(tmp_path):
+    """Found by tests/test_fuzz.py: a mesh_file name holding a carriage return was echoed
+    raw, splitting the error over two lines. Control and line-break characters are escaped."""
+    path = tmp_path / "s.yaml"
+    path.write_text('fingertip: {mesh_file: "a\\r0\\u2028b"}\n')
+    with pytest.raises(SceneError) as info:
+        load_scene(path)
+    msg = str(info.value)
+    assert len(msg.splitlines()) == 1 and msg.startswith(f"{path}: fingertip.mesh_file: ")
+    assert "a\\r0\\u2028b" in msg

@@ -21,7 +21,14 @@ import yaml
 
 
 class SceneError(ValueError):
-    """Invalid scene input. The message is one line: `file: key.path: problem`."""
+    """Invalid scene input. The message is one line: `file: key.path: problem`; control and
+    line-break characters from the input (e.g. in a file name) are shown escaped."""
+
+    def __init__(self, message: str):
+        super().__init__(_LINE_BREAKING.sub(lambda c: repr(c.group())[1:-1], str(message)))
+
+
+_LINE_BREAKING = re.compile("[\x00-\x1f\x7f\x85\u2028\u2029]")
 
 
 def spec(
