@@ -176,6 +176,13 @@ def test_quadratic_start_guess_keeps_the_curve_and_saves_steps(single):
 def test_unoptimised_kernels_give_the_same_curve(single):
     """solver.kernel_optimization false (Taichi's IR passes off, LLVM still on; compiles ~7x
     faster): the same coarse curve, to the relaxation tolerance."""
-    fast = run("single_bubble", "solver.kernel_optimization=false")
+    import taichi as ti
+
+    fast = tisim.simulate(
+        tisim.load_scene(SCENES / "single_bubble.yaml", COARSE + ["solver.kernel_optimization=false"])
+    )
+    assert ti.lang.impl.current_cfg().advanced_optimization is False  # the option reached ti.init
+    init_taichi("cpu", "f64", 2)
+    assert ti.lang.impl.current_cfg().advanced_optimization is True
     assert fast.converged, fast.failure
     np.testing.assert_allclose(fast.force[1:], single.force[1:], rtol=2e-3)
