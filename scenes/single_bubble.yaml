@@ -87,7 +87,7 @@ solver:
   force_tolerance: 1.0e-3                 # reported force must balance the contact force to 0.1 %
   max_steps: 200000
   check_interval: 50
-  mass_safety: 1.0
+  mass_safety: 1.25                      # fictitious masses = 1.25 x the stiffness bound (1 = stability limit)
   parallel: auto
   extrapolate: true
   extrapolation_order: 2                  # quadratic start guess through the last three converged states

@@ -14,10 +14,14 @@ from conftest import SCENES
 COARSE = ["mesh.element_size=0.8e-3", "loading.increments=5"]
 
 RAILS = {  # name: (scene, overrides, phrase in the diagnostic, converged increments at least)
-    "non-finite": ("single_bubble", ["solver.mass_safety=0.1"], "non-finite displacement or force at node", 1),
+    # masses 10x too light: the values overflow within a few steps. (The bare finger: with a bubble,
+    # too-light masses break the inflation first, before any increment has converged.)
+    "non-finite": ("bare_finger", ["solver.mass_safety=0.1"], "non-finite displacement or force at node", 1),
+    # masses just too light (the bound's limit is 1): the motion grows over a few checks. A thicker outer
+    # skin, because in the 0.1 mm skin the growing mode inverts an element before the energy check sees it.
     "instability": (
-        "single_bubble",
-        ["solver.mass_safety=0.35", "solver.check_interval=5"],
+        "bare_finger",
+        ["solver.mass_safety=0.7", "solver.check_interval=5", "fingertip.layers.outer_skin.thickness=0.4e-3"],
         "explicit instability during increment 1/5",
         1,
     ),

@@ -19,6 +19,7 @@ from tisim.kernels import diag as D
 from tisim.model import build_model
 from tisim.quasistatic import QuasiStaticRun, simulate
 from tisim.scene import load_scene
+from tisim.solver import contact_stiffness_bound
 from tisim.vibration import prepare, simulate_vibration, write
 
 from conftest import SCENES
@@ -296,8 +297,8 @@ def test_mass_scaling_reaches_the_requested_step_and_reports_the_added_mass(prel
     ts = scaled.time_step
     assert ts.dt == pytest.approx(target) and 0.0 < ts.added_mass_percent < 100.0
     # with the new masses the Gershgorin bound allows the step (node_stiffness: the bound
-    # stable_step just evaluated)
-    k = scaled.dev.get("node_stiffness")
+    # stable_step just evaluated, without the contact penalty's share, which is added on the host)
+    k = scaled.dev.get("node_stiffness") + contact_stiffness_bound(scaled.model, scaled.dev)
     moving = (~scaled.model.node_fixed).any(axis=1)
     omega = np.sqrt(np.max(np.where(moving, k / scaled.mass, 0.0)))
     assert 2.0 / omega >= target / scaled.vib.time_step_safety * (1 - 1e-9)

@@ -19,7 +19,7 @@ from .kernels import step as K
 from .kernels.constitutive import MODEL_MOONEY_RIVLIN
 from .kernels.solid import VISCO_INIT, VISCO_OFF, VISCO_STEP
 from .model import Model
-from .solver import NumericalFailure, evaluate
+from .solver import NumericalFailure, contact_stiffness_bound, evaluate
 
 
 def lumped_masses(model: Model) -> np.ndarray:
@@ -77,7 +77,7 @@ def stable_step(
     evaluate(dev)
     dev.call(K.stiffness_bound)
     dev.put("material_params", model.material_params)
-    k = dev.get("node_stiffness")
+    k = dev.get("node_stiffness") + contact_stiffness_bound(model, dev)
     moving = free.any(axis=1)
     ratio = np.where(moving, k / mass, 0.0)
     node = int(np.argmax(ratio))
@@ -118,6 +118,7 @@ class DynamicStepper:
         coeff = np.array([[math.exp(-dt / t.tau), t.g * math.exp(-0.5 * dt / t.tau)] for t in dmp.prony]).reshape(-1, 2)
         dev.put_viscous_terms(coeff)
         dev.put("node_inv_mass", free / mass[:, None])
+        dev.put("node_contact_mass", np.zeros(model.n_nodes))  # real masses: no relaxation contact mass
         dev.put("node_v", np.zeros((model.n_nodes, 2)))
         dev.put("node_r_prev", np.zeros((model.n_nodes, 2)))
         dev.arrays["diag"].from_numpy(np.zeros(D.DIAG_SIZE))

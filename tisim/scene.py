@@ -383,7 +383,11 @@ class Solver:
     max_steps: int = _f(200000, "dynamic relaxation steps allowed per increment", "", lo=1)
     check_interval: int = _f(50, "steps per kernel call between convergence checks", "", lo=1)
     mass_safety: float = _f(
-        1.0, "factor on the Gershgorin fictitious masses (>1 is safer, slower)", "", lo=0.0, lo_open=True
+        1.25,
+        "factor on the Gershgorin fictitious masses (1 is the stability limit where they are set; >1 safer, slower)",
+        "",
+        lo=0.0,
+        lo_open=True,
     )
     parallel: Literal["auto", "serial", "parallel"] = _f(
         "auto", "serial: many steps per kernel call; parallel: one launch per step"

@@ -25,18 +25,12 @@ def inv_cbrt(j):
 
 
 @ti.func
-def mooney_rivlin_isochoric(F, c10, c01):
+def mooney_rivlin_isochoric_at(F, J, jm13, c10, c01):
     """Isochoric part of the two-term Mooney-Rivlin energy,
     W = c10 (I1bar - 3) + c01 (I2bar - 3), I1bar = J^-2/3 I1, I2bar = J^-4/3 I2,
-    with the invariants of the 3x3 C = diag(F^T F, 1). Returns P = dW/dF and W."""
-    J = F.determinant()
-    return mooney_rivlin_isochoric_at(F, J, inv_cbrt(J), c10, c01)
-
-
-@ti.func
-def mooney_rivlin_isochoric_at(F, J, jm13, c10, c01):
-    """`mooney_rivlin_isochoric` given J = det F and jm13 = J^(-1/3) (so that callers can
-    evaluate the cube roots of several Gauss points together). In plane strain
+    with the invariants of the 3x3 C = diag(F^T F, 1); returns P = dW/dF and W, given
+    J = det F and jm13 = J^(-1/3) (so that callers can evaluate the cube roots of several
+    Gauss points together: `inv_cbrt` on a vector). In plane strain
     I2 = J^2 + I1 - 1, so dI2/dF = 2 F + 2 J^2 F^-T and P = alpha F + beta cof(F) / J,
     with 1 / J = jm13^3 (no division)."""
     I1 = (F * F).sum() + 1.0

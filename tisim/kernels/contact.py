@@ -204,6 +204,23 @@ def _apply(node_r: ti.template(), n, f, n_finger, diag: ti.template()):
 
 
 @ti.func
+def _engage(n, node_inv_mass: ti.template(), node_contact_mass: ti.template(), node_contact_on: ti.template()):
+    """Add node n's contact mass to its fictitious mass the first time it takes part in a contact
+    (node_contact_mass is 0 where masses are real): the relaxation masses then carry the penalty
+    stiffness only where contact acts, not on the whole surface. Masses only grow within an
+    increment, which keeps the damped step stable."""
+    if node_contact_on[n] == 0:
+        node_contact_on[n] = 1
+        mc = node_contact_mass[n]
+        if mc > 0.0:
+            im = node_inv_mass[n]
+            for k in ti.static(range(2)):
+                if im[k] > 0.0:
+                    im[k] = 1.0 / (1.0 / im[k] + mc)
+            node_inv_mass[n] = im
+
+
+@ti.func
 def _record(diag: ti.template(), depth, energy, fn, node, kind):
     if depth > diag[D_PENETRATION]:  # the slave loop is serialised: no race
         diag[D_PENETRATION] = depth
@@ -234,6 +251,9 @@ def contact_forces(
     surf_seg_body: ti.template(),
     surf_seg_offset: ti.template(),
     node_normal: ti.template(),
+    node_inv_mass: ti.template(),
+    node_contact_mass: ti.template(),
+    node_contact_on: ti.template(),
     penalty,
     mu,
     dt,
@@ -265,6 +285,7 @@ def contact_forces(
                 _apply(node_r, n, ti.Vector([ft, fn]), n_finger, diag)
                 diag[D_PLATE_FY] += fn
                 _record(diag, -g, en, fn, n, KIND_PLATE)
+                _engage(n, node_inv_mass, node_contact_mass, node_contact_on)
         if ft == 0.0:
             slave_friction[p, KIND_PLATE] = 0.0
 
@@ -276,6 +297,7 @@ def contact_forces(
                 ft = _friction(slave_slip, slave_friction, slave_friction_start, p, KIND_WALL, k, v[1] * dt, mu, fn)
                 _apply(node_r, n, ti.Vector([fn, ft]), n_finger, diag)
                 _record(diag, -g, en, fn, n, KIND_WALL)
+                _engage(n, node_inv_mass, node_contact_mass, node_contact_on)
         if ft == 0.0:
             slave_friction[p, KIND_WALL] = 0.0
 
@@ -295,6 +317,7 @@ def contact_forces(
                 _apply(node_r, n, f, n_finger, diag)
                 diag[D_PROBE_FY] += f[1]
                 _record(diag, -g, en, fn, n, KIND_PROBE)
+                _engage(n, node_inv_mass, node_contact_mass, node_contact_on)
         if ft == 0.0:
             slave_friction[p, KIND_PROBE] = 0.0
 
@@ -330,17 +353,8 @@ def contact_forces(
                     _apply(node_r, a, -(1.0 - w) * f, n_finger, diag)
                     _apply(node_r, b, -w * f, n_finger, diag)
                     _record(diag, -g, en, fn, n, kind)
+                    _engage(n, node_inv_mass, node_contact_mass, node_contact_on)
+                    _engage(a, node_inv_mass, node_contact_mass, node_contact_on)
+                    _engage(b, node_inv_mass, node_contact_mass, node_contact_on)
             if ft == 0.0:
                 slave_friction[p, kind] = 0.0
-
-
-@ti.func
-def contact_stiffness_bound(
-    n_slave, slave_node: ti.template(), slave_length: ti.template(), penalty, mu, node_stiffness: ti.template()
-):
-    ti.loop_config(serialize=True)
-    for p in range(n_slave):
-        k = 2.0 * penalty * slave_length[p]
-        if mu > 0.0:
-            k *= 2.0
-        node_stiffness[slave_node[p]] += k

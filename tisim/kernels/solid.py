@@ -20,12 +20,12 @@ and S = S_iso + sum_i Q_i, so g_i is the term's modulus relative to the long-ter
 """
 
 import taichi as ti
+from taichi.lang import impl
 
 from .constitutive import (
     MODEL_MOONEY_RIVLIN,
     corotational,
     inv_cbrt,
-    mooney_rivlin_isochoric,
     mooney_rivlin_isochoric_at,
 )
 from .diag import D_BAD_ELEM, D_SE
@@ -121,6 +121,60 @@ def _viscous_stress(
 
 
 @ti.func
+def _element_force(
+    e,
+    U,
+    model,
+    prm,
+    elem_grad: ti.template(),
+    elem_weight: ti.template(),
+    elem_dX: ti.template(),
+    elem_area0: ti.template(),
+    visc_terms,
+    visc_mode,
+    elem_visc_S: ti.template(),
+    elem_visc_Q: ti.template(),
+    visc_coeff: ti.template(),
+):
+    """Internal force of element e on its corners (4x2, f_int = dW/du) for corner displacements U,
+    its strain energy (J/m), the smallest Gauss-point J and the mean volume ratio Jbar."""
+    f = ti.Matrix.zero(float, 4, 2)
+    W = 0.0
+    Hs = [_gauss_H(e, g, U, elem_grad) for g in ti.static(range(4))]
+    Fs = [ti.Matrix.identity(float, 2) + Hs[g] for g in ti.static(range(4))]
+    jv = ti.Vector([Fs[g].determinant() for g in ti.static(range(4))])
+    min_j = ti.min(ti.min(jv[0], jv[1]), ti.min(jv[2], jv[3]))
+    # the cube roots of the four Gauss points as one vector: four independent chains
+    # (one after the other they are latency-bound, ~35 ns each)
+    jm13 = inv_cbrt(ti.max(jv, 1e-3)) if model == MODEL_MOONEY_RIVLIN else ti.Vector.one(float, 4)
+    for g in ti.static(range(4)):
+        P = ti.Matrix.zero(float, 2, 2)
+        wg = 0.0
+        if jv[g] > 0.0:
+            if model == MODEL_MOONEY_RIVLIN:
+                P, wg = mooney_rivlin_isochoric_at(Fs[g], jv[g], jm13[g], prm[0], prm[1])
+                if visc_mode != VISCO_OFF:
+                    P += _viscous_stress(e, g, Fs[g], P, visc_terms, visc_mode, elem_visc_S, elem_visc_Q, visc_coeff)
+            else:
+                P, wg = corotational(Hs[g], prm[0], prm[1])
+        w = elem_weight[e, g]
+        W += w * wg
+        for a in ti.static(range(4)):
+            gr = elem_grad[e, g, a]
+            for i in ti.static(range(2)):
+                f[a, i] += w * (P[i, 0] * gr[0] + P[i, 1] * gr[1])
+    Xc = _current_corners(e, U, elem_dX)
+    A, dA = _area_and_gradient(Xc)
+    a0 = elem_area0[e]
+    ev = _area_change(e, U, elem_dX) / a0  # Jbar - 1 without cancellation
+    if model == MODEL_MOONEY_RIVLIN:
+        k_bulk = prm[2]
+        f += k_bulk * ev * dA
+        W += 0.5 * a0 * k_bulk * ev * ev
+    return f, W, min_j, 1.0 + ev
+
+
+@ti.func
 def solid_forces(
     n_elem,
     node_u: ti.template(),
@@ -149,47 +203,23 @@ def solid_forces(
         if beta > 0.0:
             U += beta * _element_displacements(e, node_v, elem_nodes)
         m = elem_material[e]
-        model = material_model[m]
-        prm = material_params[m]
-        f = ti.Matrix.zero(float, 4, 2)
-        W = 0.0
-        Hs = [_gauss_H(e, g, U, elem_grad) for g in ti.static(range(4))]
-        Fs = [ti.Matrix.identity(float, 2) + Hs[g] for g in ti.static(range(4))]
-        jv = ti.Vector([Fs[g].determinant() for g in ti.static(range(4))])
-        min_j = ti.min(ti.min(jv[0], jv[1]), ti.min(jv[2], jv[3]))
-        # the cube roots of the four Gauss points as one vector: four independent chains
-        # (one after the other they are latency-bound, ~35 ns each)
-        jm13 = inv_cbrt(ti.max(jv, 1e-3)) if model == MODEL_MOONEY_RIVLIN else ti.Vector.one(float, 4)
-        for g in ti.static(range(4)):
-            P = ti.Matrix.zero(float, 2, 2)
-            wg = 0.0
-            if jv[g] > 0.0:
-                if model == MODEL_MOONEY_RIVLIN:
-                    P, wg = mooney_rivlin_isochoric_at(Fs[g], jv[g], jm13[g], prm[0], prm[1])
-                    if visc_mode != VISCO_OFF:
-                        P += _viscous_stress(
-                            e, g, Fs[g], P, visc_terms, visc_mode, elem_visc_S, elem_visc_Q, visc_coeff
-                        )
-                else:
-                    P, wg = corotational(Hs[g], prm[0], prm[1])
-            w = elem_weight[e, g]
-            W += w * wg
-            for a in ti.static(range(4)):
-                gr = elem_grad[e, g, a]
-                for i in ti.static(range(2)):
-                    f[a, i] += w * (P[i, 0] * gr[0] + P[i, 1] * gr[1])
-        Xc = _current_corners(e, U, elem_dX)
-        A, dA = _area_and_gradient(Xc)
-        a0 = elem_area0[e]
-        ev = _area_change(e, U, elem_dX) / a0  # Jbar - 1 without cancellation
-        jbar = 1.0 + ev
+        f, W, min_j, jbar = _element_force(
+            e,
+            U,
+            material_model[m],
+            material_params[m],
+            elem_grad,
+            elem_weight,
+            elem_dX,
+            elem_area0,
+            visc_terms,
+            visc_mode,
+            elem_visc_S,
+            elem_visc_Q,
+            visc_coeff,
+        )
         elem_J[e] = jbar
-        if model == MODEL_MOONEY_RIVLIN:
-            k_bulk = prm[2]
-            f += k_bulk * ev * dA
-            W += 0.5 * a0 * k_bulk * ev * ev
-        min_j = ti.min(min_j, jbar)
-        if min_j <= 0.0:
+        if ti.min(min_j, jbar) <= 0.0:
             diag[D_BAD_ELEM] = e + 1
         energy += W
         for a in ti.static(range(4)):
@@ -209,53 +239,62 @@ def solid_stiffness_bound(
     elem_area0: ti.template(),
     material_model: ti.template(),
     material_params: ti.template(),
+    elem_visc_S: ti.template(),
+    elem_visc_Q: ti.template(),
+    visc_coeff: ti.template(),
     node_stiffness: ti.template(),
 ):
-    """Gershgorin bound of each node's stiffness row sum (N/m per unit depth).
-    For K = sum_g w_g B^T D B the row of dof (a, i) sums to at most
-    |D| |grad N_a| * 2 sum_b |grad N_b| (Voigt columns have norm |grad N|); |D| is
-    2 (lambda + mu) for the corotational law and 2 mu_t for the isochoric
-    Mooney-Rivlin part (mu_t stiffened with I1bar/3, I2bar/3), plus |P| for the
-    initial-stress part; the volumetric part is the rank-one (K / A0) dA dA^T."""
+    """Gershgorin bound of each node's stiffness row sum (N/m per unit depth): the absolute row
+    sums of every element's tangent K_e = d f_e / d u_e at the current state, added over the
+    elements (>= the row sums of the assembled tangent, by the triangle inequality). K_e is
+    formed column by column from central differences of the element force (step 1e-6 of the
+    element size in f64, 1e-3 in f32: truncation and round-off both far below the 1 % that
+    matters for masses), so it is exact for every law the element force implements."""
+    rel = ti.static(1e-3 if impl.get_runtime().default_fp == ti.f32 else 1e-6)
     ti.loop_config(serialize=True)
     for e in range(n_elem):
         U = _element_displacements(e, node_u, elem_nodes)
         m = elem_material[e]
         model = material_model[m]
         prm = material_params[m]
-        k = ti.Vector.zero(float, 4)
-        for g in ti.static(range(4)):
-            H = _gauss_H(e, g, U, elem_grad)
-            F = ti.Matrix.identity(float, 2) + H
-            jg = F.determinant()
-            FinvT = ti.Matrix.identity(float, 2)
-            if jg > 1e-9:
-                FinvT = F.inverse().transpose()
-            jg = ti.max(jg, 1e-9)
-            d = 0.0
-            P = ti.Matrix.zero(float, 2, 2)
-            wg = 0.0
-            if model == MODEL_MOONEY_RIVLIN:
-                C = F.transpose() @ F
-                i1 = (C.trace() + 1.0) * ti.pow(jg, -2.0 / 3.0)
-                i2 = 0.5 * ((C.trace() + 1.0) ** 2 - ((C @ C).trace() + 1.0)) * ti.pow(jg, -4.0 / 3.0)
-                d = 4.0 * (prm[0] * ti.max(1.0, i1 / 3.0) + prm[1] * ti.max(1.0, i2 / 3.0))
-                P, wg = mooney_rivlin_isochoric(F, prm[0], prm[1])
-            else:
-                d = 2.0 * (prm[1] + prm[0])
-                P, wg = corotational(H, prm[0], prm[1])
-            d += ti.sqrt((P * P).sum()) / jg
-            s = ti.Vector.zero(float, 4)
+        h = rel * ti.sqrt(ti.abs(elem_area0[e]))
+        row = ti.Matrix.zero(float, 4, 2)
+        for c in range(8):
+            dU = ti.Matrix.zero(float, 4, 2)
             for a in ti.static(range(4)):
-                s[a] = (FinvT @ elem_grad[e, g, a]).norm()
-            k += elem_weight[e, g] * jg * d * s * (2.0 * s.sum())
-        if model == MODEL_MOONEY_RIVLIN:
-            Xc = _current_corners(e, U, elem_dX)
-            A, dA = _area_and_gradient(Xc)
-            s = ti.Vector.zero(float, 4)
-            for a in ti.static(range(4)):
-                s[a] = ti.abs(dA[a, 0]) + ti.abs(dA[a, 1])
-            a0 = elem_area0[e]
-            k += prm[2] / a0 * s * s.sum() + prm[2] * ti.abs(A / a0 - 1.0)
+                for i in ti.static(range(2)):
+                    if c == 2 * a + i:
+                        dU[a, i] = h
+            fp, _w, _j, _jb = _element_force(
+                e,
+                U + dU,
+                model,
+                prm,
+                elem_grad,
+                elem_weight,
+                elem_dX,
+                elem_area0,
+                0,
+                VISCO_OFF,
+                elem_visc_S,
+                elem_visc_Q,
+                visc_coeff,
+            )
+            fm, _w2, _j2, _jb2 = _element_force(
+                e,
+                U - dU,
+                model,
+                prm,
+                elem_grad,
+                elem_weight,
+                elem_dX,
+                elem_area0,
+                0,
+                VISCO_OFF,
+                elem_visc_S,
+                elem_visc_Q,
+                visc_coeff,
+            )
+            row += ti.abs(fp - fm) / (2.0 * h)
         for a in ti.static(range(4)):
-            node_stiffness[elem_nodes[e, a]] += k[a]
+            node_stiffness[elem_nodes[e, a]] += ti.max(row[a, 0], row[a, 1])

@@ -24,7 +24,7 @@ and contact sums at the current state (one kernel, compiled once).
 import taichi as ti
 
 from . import diag as D
-from .contact import contact_forces, contact_search, contact_stiffness_bound, node_normals
+from .contact import contact_forces, contact_search, node_normals
 from .membrane import bending_forces, cell_areas, gas_pressures, membrane_forces, membrane_stiffness_bound
 from .solid import VISCO_INIT, VISCO_OFF, solid_forces, solid_stiffness_bound
 
@@ -150,6 +150,9 @@ def _forces(
     slave_slip: ti.template(),
     slave_neighbors: ti.template(),
     node_normal: ti.template(),
+    node_inv_mass: ti.template(),
+    node_contact_mass: ti.template(),
+    node_contact_on: ti.template(),
     surf_seg_nodes: ti.template(),
     surf_seg_body: ti.template(),
     surf_seg_offset: ti.template(),
@@ -262,6 +265,9 @@ def _forces(
         surf_seg_body,
         surf_seg_offset,
         node_normal,
+        node_inv_mass,
+        node_contact_mass,
+        node_contact_on,
         fparams[F_PENALTY],
         fparams[F_MU],
         fparams[F_DT],
@@ -438,6 +444,8 @@ def advance(
     slave_slip: nd,
     slave_neighbors: nd,
     node_normal: nd,
+    node_contact_mass: nd,
+    node_contact_on: nd,
     surf_seg_nodes: nd,
     surf_seg_body: nd,
     surf_seg_offset: nd,
@@ -501,6 +509,9 @@ def advance(
                     slave_slip,
                     slave_neighbors,
                     node_normal,
+                    node_inv_mass,
+                    node_contact_mass,
+                    node_contact_on,
                     surf_seg_nodes,
                     surf_seg_body,
                     surf_seg_offset,
@@ -572,6 +583,9 @@ def advance(
             slave_slip,
             slave_neighbors,
             node_normal,
+            node_inv_mass,
+            node_contact_mass,
+            node_contact_on,
             surf_seg_nodes,
             surf_seg_body,
             surf_seg_offset,
@@ -600,6 +614,9 @@ def stiffness_bound(
     elem_area0: nd,
     material_model: nd,
     material_params: nd,
+    elem_visc_S: nd,
+    elem_visc_Q: nd,
+    visc_coeff: nd,
     seg_nodes: nd,
     seg_rest_length: nd,
     seg_tension_coeff: nd,
@@ -610,13 +627,14 @@ def stiffness_bound(
     cell_pressure: nd,
     cell_area: nd,
     cell_perimeter: nd,
-    slave_node: nd,
-    slave_length: nd,
     node_stiffness: nd,
     fparams: nd,
     iparams: nd,
 ):
-    """Row-sum bound of the tangent stiffness per node (N/m per unit depth), for the fictitious masses."""
+    """Row-sum bound of the tangent stiffness of solids, membranes, bending and gas per node (N/m per
+    unit depth), for the fictitious masses and the stable time step; the contact penalty's share is
+    added on the host (`solver.contact_stiffness_bound`), as relaxation masses take it only where
+    contact acts."""
     ti.loop_config(serialize=True)
     for i in range(iparams[I_NODES]):
         node_stiffness[i] = 0.0
@@ -631,6 +649,9 @@ def stiffness_bound(
         elem_area0,
         material_model,
         material_params,
+        elem_visc_S,
+        elem_visc_Q,
+        visc_coeff,
         node_stiffness,
     )
     membrane_stiffness_bound(
@@ -651,7 +672,4 @@ def stiffness_bound(
         fparams[F_GAMMA],
         cell_area,
         cell_perimeter,
-    )
-    contact_stiffness_bound(
-        iparams[I_SLAVES], slave_node, slave_length, fparams[F_PENALTY], fparams[F_MU], node_stiffness
     )

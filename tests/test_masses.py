@@ -1,0 +1,110 @@
+"""Fictitious masses of the dynamic relaxation: the solid stiffness bound is the row sum of the
+exact element tangent, the masses keep the unit step stable, and the contact penalty's share
+joins a node's mass only when the node takes part in a contact."""
+
+import numpy as np
+import pytest
+
+from conftest import Harness, block_model
+from test_contact import H as H_PLATE
+from test_contact import block_on_plate
+from tisim.kernels import step as K
+from tisim.mesh.block import block_mesh
+from tisim.scene import LinearElastic, MooneyRivlin
+from tisim.solver import contact_stiffness_bound, evaluate
+
+MR = MooneyRivlin(c10=20e3, c01=5e3, bulk_modulus=50 * 2 * 25e3)  # K / mu = 50
+LE = LinearElastic(youngs_modulus=2e6, poisson_ratio=0.3)
+H = 1e-3
+
+
+def fd_tangent(h: Harness, u: np.ndarray, eps: float) -> np.ndarray:
+    """Tangent stiffness d f_int / d u (2N x 2N, N/m per unit depth) by central differences of the residual."""
+    n = u.size
+    k = np.zeros((n, n))
+    for j in range(n):
+        up, um = u.copy().reshape(-1), u.copy().reshape(-1)
+        up[j] += eps
+        um[j] -= eps
+        rp, _ = h.residual(up.reshape(u.shape))
+        rm, _ = h.residual(um.reshape(u.shape))
+        k[:, j] = -(rp - rm).reshape(-1) / (2 * eps)
+    return k
+
+
+def deformed(X, seed):
+    """A large, non-homogeneous deformation with rotation (stretch, shear, noise)."""
+    rng = np.random.default_rng(seed)
+    c, s = np.cos(0.5), np.sin(0.5)
+    x = X @ np.array([[1.15, 0.2], [-0.1, 0.85]]).T @ np.array([[c, -s], [s, c]]).T
+    return x - X + 0.08 * H * rng.uniform(-1, 1, X.shape)
+
+
+def node_bound(h: Harness, u: np.ndarray) -> np.ndarray:
+    h.set_u(u)
+    evaluate(h.dev)
+    h.dev.call(K.stiffness_bound)
+    return h.dev.get("node_stiffness")
+
+
+@pytest.mark.parametrize("material", [MR, LE], ids=["mooney_rivlin", "corotational"])
+def test_one_element_bound_is_the_row_sum_of_its_exact_tangent(material):
+    """One element: the assembled tangent is the element tangent, so the bound must equal its
+    largest absolute row sum per node (to the finite-difference accuracy of both)."""
+    X, quads = block_mesh(H, H, 1, 1, distortion=0.3, seed=2)
+    h = Harness(block_model(X, quads, [material], H))
+    u = deformed(X, 1)
+    k = fd_tangent(h, u, 1e-7 * H)
+    rows = np.abs(k).sum(axis=1).reshape(-1, 2).max(axis=1)
+    np.testing.assert_allclose(node_bound(h, u), rows, rtol=1e-5)
+
+
+def test_masses_keep_the_unit_step_stable_with_the_bound_nearly_tight():
+    """Distorted two-material block at a large deformation: with m_i = mass_safety k_i / 4 the
+    largest eigenvalue of M^-1 K stays below 4 / mass_safety (the unit step is stable), and the
+    bound is within the triangle inequality of the assembled row sums: no looser than 2x."""
+    X, quads = block_mesh(3 * H, 2 * H, 3, 2, distortion=0.25, seed=3)
+    layer = np.array([0, 1, 0, 1, 0, 1])
+    h = Harness(block_model(X, quads, [MR, LE], H, layer=layer))
+    u = deformed(X, 4)
+    k = fd_tangent(h, u, 1e-7 * H)
+    k = 0.5 * (k + k.T)
+    bound = node_bound(h, u)
+    rows = np.abs(k).sum(axis=1).reshape(-1, 2).max(axis=1)
+    assert np.all(bound >= rows * (1 - 1e-6))
+    assert np.all(bound <= 2.0 * rows)
+    safety = h.scene.solver.mass_safety
+    inv_m = np.repeat(4.0 / (safety * bound), 2)
+    lam = np.linalg.eigvalsh(np.sqrt(inv_m)[:, None] * k * np.sqrt(inv_m)[None, :])
+    assert lam[-1] <= 4.0 / safety * (1 + 1e-6)
+    assert lam[-1] >= 0.5 * 4.0 / safety  # tight: the old formula bound left lam_max near 2 / mass_safety
+
+
+def test_contact_mass_joins_only_the_nodes_in_contact():
+    """Block pressed on the plate so that part of its bottom penetrates: after one evaluation, exactly
+    the penetrating nodes carry mass_safety x 2 eps l / 4 more; with the contact masses zeroed (as
+    in true dynamics, whose masses are real) no mass changes."""
+    model, hs, sides = block_on_plate()
+    u = np.zeros((model.n_nodes, 2))
+    bottom = sides["bottom"]
+    u[bottom, 1] = -np.linspace(-0.01, 0.02, len(bottom)) * H_PLATE  # left end above, right end in
+    hs.set_u(u)
+    hs.relax.update_masses()
+    before = hs.dev.get("node_inv_mass")
+    evaluate(hs.dev)
+    after = hs.dev.get("node_inv_mass")
+    touching = np.zeros(model.n_nodes, bool)
+    touching[bottom] = (model.node_X[bottom, 1] + u[bottom, 1]) < 0.0
+    assert 0 < touching.sum() < len(bottom)
+    extra = hs.scene.solver.mass_safety * contact_stiffness_bound(model, hs.dev) / 4.0
+    free = before > 0
+    expect = before.copy()
+    expect[free] = 1.0 / (1.0 / before[free] + np.repeat(extra, 2).reshape(-1, 2)[free])
+    np.testing.assert_allclose(after[touching], expect[touching], rtol=1e-12)
+    np.testing.assert_array_equal(after[~touching], before[~touching])
+    assert np.all(after[free & touching[:, None]] < before[free & touching[:, None]])
+    hs.dev.put("node_inv_mass", before)
+    hs.dev.put("node_contact_on", np.zeros(model.n_nodes, np.int32))
+    hs.dev.put("node_contact_mass", np.zeros(model.n_nodes))
+    evaluate(hs.dev)
+    np.testing.assert_array_equal(hs.dev.get("node_inv_mass"), before)
