@@ -1,6 +1,6 @@
 """Fictitious masses of the dynamic relaxation: the solid stiffness bound is the row sum of the
 exact element tangent, the masses keep the unit step stable, and the contact penalty's share
-joins a node's mass only when the node takes part in a contact."""
+joins a node's mass only as far as the node takes part in a contact."""
 
 import numpy as np
 import pytest
@@ -11,7 +11,7 @@ from test_contact import block_on_plate
 from tisim.kernels import step as K
 from tisim.mesh.block import block_mesh
 from tisim.scene import LinearElastic, MooneyRivlin
-from tisim.solver import contact_stiffness_bound, evaluate
+from tisim.solver import evaluate
 
 MR = MooneyRivlin(c10=20e3, c01=5e3, bulk_modulus=50 * 2 * 25e3)  # K / mu = 50
 LE = LinearElastic(youngs_modulus=2e6, poisson_ratio=0.3)
@@ -80,31 +80,36 @@ def test_masses_keep_the_unit_step_stable_with_the_bound_nearly_tight():
     assert lam[-1] >= 0.5 * 4.0 / safety  # tight: the old formula bound left lam_max near 2 / mass_safety
 
 
-def test_contact_mass_joins_only_the_nodes_in_contact():
-    """Block pressed on the plate so that part of its bottom penetrates: after one evaluation, exactly
-    the penetrating nodes carry mass_safety x 2 eps l / 4 more; with the contact masses zeroed (as
-    in true dynamics, whose masses are real) no mass changes."""
-    model, hs, sides = block_on_plate()
+@pytest.mark.parametrize("friction", [0.0, 0.3])
+def test_contact_mass_joins_only_the_nodes_in_contact(friction):
+    """Block pressed on the plate so that part of its bottom penetrates: after one step exactly the
+    penetrating nodes carry mass_safety x (contact stiffness) / 4 more, the plate's penalty eps l_s
+    (twice that with friction's tangential spring); with CONTACT_MASS 0 (true dynamics, whose masses
+    are real) no mass changes."""
+    model, hs, sides = block_on_plate(friction=friction)
     u = np.zeros((model.n_nodes, 2))
     bottom = sides["bottom"]
     u[bottom, 1] = -np.linspace(-0.01, 0.02, len(bottom)) * H_PLATE  # left end above, right end in
-    hs.set_u(u)
-    hs.relax.update_masses()
-    before = hs.dev.get("node_inv_mass")
-    evaluate(hs.dev)
-    after = hs.dev.get("node_inv_mass")
     touching = np.zeros(model.n_nodes, bool)
-    touching[bottom] = (model.node_X[bottom, 1] + u[bottom, 1]) < 0.0
+    touching[bottom] = u[bottom, 1] < 0.0
     assert 0 < touching.sum() < len(bottom)
-    extra = hs.scene.solver.mass_safety * contact_stiffness_bound(model, hs.dev) / 4.0
-    free = before > 0
-    expect = before.copy()
-    expect[free] = 1.0 / (1.0 / before[free] + np.repeat(extra, 2).reshape(-1, 2)[free])
-    np.testing.assert_allclose(after[touching], expect[touching], rtol=1e-12)
-    np.testing.assert_array_equal(after[~touching], before[~touching])
-    assert np.all(after[free & touching[:, None]] < before[free & touching[:, None]])
-    hs.dev.put("node_inv_mass", before)
-    hs.dev.put("node_contact_on", np.zeros(model.n_nodes, np.int32))
-    hs.dev.put("node_contact_mass", np.zeros(model.n_nodes))
-    evaluate(hs.dev)
-    np.testing.assert_array_equal(hs.dev.get("node_inv_mass"), before)
+    safety = hs.scene.solver.mass_safety
+    k = np.zeros(model.n_nodes)
+    k[model.slave_node] = hs.dev.fparams[K.F_PENALTY] * model.slave_length * (2.0 if friction else 1.0)
+    for contact_mass in (safety / 4.0, 0.0):
+        hs.set_u(u)
+        hs.relax.reset_motion()
+        hs.relax.update_masses()
+        hs.dev.set_params(CONTACT_MASS=contact_mass)
+        before = hs.dev.get("node_inv_mass")
+        hs.dev.call(K.advance, n_steps=1, serial=True)
+        after = hs.dev.get("node_inv_mass")
+        free = before > 0
+        expect = before.copy()
+        expect[free] = 1.0 / (1.0 / before[free] + contact_mass * np.repeat(k, 2).reshape(-1, 2)[free])
+        np.testing.assert_allclose(after[touching], expect[touching], rtol=1e-12)
+        np.testing.assert_array_equal(after[~touching], before[~touching])
+        if contact_mass:
+            assert np.all(after[free & touching[:, None]] < before[free & touching[:, None]])
+        else:
+            np.testing.assert_array_equal(after, before)

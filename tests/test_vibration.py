@@ -14,12 +14,11 @@ import numpy as np
 import pytest
 
 from tisim.device import DeviceArrays
-from tisim.dynamics import DynamicStepper, lumped_masses, stable_step
+from tisim.dynamics import DynamicStepper, contact_stiffness_bound, lumped_masses, stable_step
 from tisim.kernels import diag as D
 from tisim.model import build_model
 from tisim.quasistatic import QuasiStaticRun, simulate
 from tisim.scene import load_scene
-from tisim.solver import contact_stiffness_bound
 from tisim.vibration import prepare, simulate_vibration, write
 
 from conftest import SCENES

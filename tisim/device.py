@@ -100,8 +100,8 @@ class DeviceArrays:
         for name in ("node_u", "node_v", "node_r", "node_r_prev", "node_inv_mass"):
             self.put(name, np.zeros((n, 2)))
         self.put("node_stiffness", np.zeros(n))
-        self.put("node_contact_mass", np.zeros(n))  # relaxation only: see kernels.contact._engage
-        self.put("node_contact_on", np.zeros(n, np.int32))
+        self.put("node_contact_k", np.zeros(n))  # contact stiffness row sums of the latest step
+        self.put("node_contact_mass", np.zeros(n))  # relaxation: the contact share in node_inv_mass
         self.put("node_normal", np.zeros((n, 2)))
         self.put("slot_force", np.zeros((model.n_slots, 2)))
         self.put("elem_J", np.ones(e))

@@ -19,7 +19,7 @@ from .kernels import step as K
 from .kernels.constitutive import MODEL_MOONEY_RIVLIN
 from .kernels.solid import VISCO_INIT, VISCO_OFF, VISCO_STEP
 from .model import Model
-from .solver import NumericalFailure, contact_stiffness_bound, evaluate
+from .solver import NumericalFailure, evaluate
 
 
 def lumped_masses(model: Model) -> np.ndarray:
@@ -58,6 +58,17 @@ class TimeStep:
     dt: float  # s: step limit used (safety x dt_stable, or the mass-scaled target)
     added_mass_percent: float  # selective mass scaling, % of the model mass
     limiting_node: int
+
+
+def contact_stiffness_bound(model: Model, dev: DeviceArrays) -> np.ndarray:
+    """Bound of the penalty contact stiffness per node (N/m per unit depth) for the stable step, whether
+    in contact or not (a node may touch at any time): 2 eps l_s per slave (the slave's row; the nodes of
+    its master segment are slaves too), doubled with friction (the tangential spring of the same
+    stiffness). The relaxation adds the contact stiffness as it acts instead (kernels.step._update)."""
+    k = 2.0 * dev.fparams[K.F_PENALTY] * model.slave_length * (2.0 if dev.fparams[K.F_MU] > 0.0 else 1.0)
+    out = np.zeros(model.n_nodes)
+    np.add.at(out, model.slave_node, k)
+    return out
 
 
 def stable_step(
@@ -118,13 +129,14 @@ class DynamicStepper:
         coeff = np.array([[math.exp(-dt / t.tau), t.g * math.exp(-0.5 * dt / t.tau)] for t in dmp.prony]).reshape(-1, 2)
         dev.put_viscous_terms(coeff)
         dev.put("node_inv_mass", free / mass[:, None])
-        dev.put("node_contact_mass", np.zeros(model.n_nodes))  # real masses: no relaxation contact mass
+        dev.put("node_contact_mass", np.zeros(model.n_nodes))
         dev.put("node_v", np.zeros((model.n_nodes, 2)))
         dev.put("node_r_prev", np.zeros((model.n_nodes, 2)))
         dev.arrays["diag"].from_numpy(np.zeros(D.DIAG_SIZE))
         dev.set_params(
             DT=dt,
             DAMPING=K.DAMP_FIXED,
+            CONTACT_MASS=0.0,  # real masses: no contact share added
             DAMP_FIXED=dmp.rayleigh_alpha,
             BETA=dmp.rayleigh_beta,
             DYNAMIC=1,

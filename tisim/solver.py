@@ -90,16 +90,6 @@ def evaluate(dev: DeviceArrays) -> np.ndarray:
     return dev.get("diag")
 
 
-def contact_stiffness_bound(model: Model, dev: DeviceArrays) -> np.ndarray:
-    """Gershgorin bound of the penalty contact stiffness per node (N/m per unit depth), whether in
-    contact or not: 2 eps l_s per slave (the slave's row; the nodes of its master segment are slaves
-    too), doubled with friction (the tangential spring of the same stiffness)."""
-    k = 2.0 * dev.fparams[K.F_PENALTY] * model.slave_length * (2.0 if dev.fparams[K.F_MU] > 0.0 else 1.0)
-    out = np.zeros(model.n_nodes)
-    np.add.at(out, model.slave_node, k)
-    return out
-
-
 class NumericalFailure(RuntimeError):
     """The explicit solution broke down; the message says what, where and what to try."""
 
@@ -157,7 +147,7 @@ class Relaxation:
     def update_masses(self) -> None:
         """Set fictitious nodal masses from the Gershgorin bound of the current tangent stiffness
         (m_i = mass_safety * k_i / 4), so that the unit pseudo-time step stays stable; the contact
-        penalty counts only at nodes in contact (added when a contact starts)."""
+        penalty's share is added by the step kernel at the nodes in contact, as the contacts act."""
         dev = self.dev
         evaluate(dev)  # current areas, pressures and contact candidates
         dev.call(K.stiffness_bound)
@@ -165,9 +155,9 @@ class Relaxation:
         k = np.where(k > 0.0, k, max(float(k.max(initial=0.0)), 1.0))
         mass = self.spec.mass_safety * k / 4.0
         dev.put("node_inv_mass", self.free / mass[:, None])
-        # the penalty's share joins a node's mass when it first takes part in a contact (in the step kernel)
-        dev.put("node_contact_mass", self.spec.mass_safety * contact_stiffness_bound(self.model, dev) / 4.0)
-        dev.put("node_contact_on", np.zeros(self.model.n_nodes, np.int32))
+        # the contact penalty's share joins a node's mass in the step kernel, as far as the node feels it
+        dev.put("node_contact_mass", np.zeros(self.model.n_nodes))
+        dev.set_params(CONTACT_MASS=self.spec.mass_safety / 4.0)
 
     def reset_motion(self) -> None:
         """Start an increment from rest; the friction state of the previous one is committed."""

@@ -26,6 +26,10 @@ slip accumulated since then (so the fictitious back-and-forth motion of the
 relaxation cancels and the result does not depend on its path); the host
 commits f_t after each converged increment.
 
+Relaxation masses: every active contact adds the absolute row sums of its stiffness
+(eps l_s g g^T, g = [n, -(1 - w) n, -w n], doubled with friction) to `node_contact_k`
+of its nodes, from which `step._update` grows the fictitious masses where needed.
+
 Candidate master segments come from a brute-force nearest-segment search every
 `search_interval` steps (bodies move little per relaxation step).
 """
@@ -204,20 +208,11 @@ def _apply(node_r: ti.template(), n, f, n_finger, diag: ti.template()):
 
 
 @ti.func
-def _engage(n, node_inv_mass: ti.template(), node_contact_mass: ti.template(), node_contact_on: ti.template()):
-    """Add node n's contact mass to its fictitious mass the first time it takes part in a contact
-    (node_contact_mass is 0 where masses are real): the relaxation masses then carry the penalty
-    stiffness only where contact acts, not on the whole surface. Masses only grow within an
-    increment, which keeps the damped step stable."""
-    if node_contact_on[n] == 0:
-        node_contact_on[n] = 1
-        mc = node_contact_mass[n]
-        if mc > 0.0:
-            im = node_inv_mass[n]
-            for k in ti.static(range(2)):
-                if im[k] > 0.0:
-                    im[k] = 1.0 / (1.0 / im[k] + mc)
-            node_inv_mass[n] = im
+def _row_factor(nrm):
+    """max_i |n_i| (|n_x| + |n_y|): the largest absolute row sum of the unit dyad n n^T."""
+    ax = ti.abs(nrm[0])
+    ay = ti.abs(nrm[1])
+    return ti.max(ax, ay) * (ax + ay)
 
 
 @ti.func
@@ -251,9 +246,7 @@ def contact_forces(
     surf_seg_body: ti.template(),
     surf_seg_offset: ti.template(),
     node_normal: ti.template(),
-    node_inv_mass: ti.template(),
-    node_contact_mass: ti.template(),
-    node_contact_on: ti.template(),
+    node_contact_k: ti.template(),
     penalty,
     mu,
     dt,
@@ -267,6 +260,7 @@ def contact_forces(
     n_finger,
     diag: ti.template(),
 ):
+    k_tangent = 2.0 if mu > 0.0 else 1.0  # friction adds a tangential spring of the same stiffness
     ti.loop_config(serialize=True)  # masters receive forces from many slaves: fixed order, no atomics
     for p in range(n_slave):
         n = slave_node[p]
@@ -285,7 +279,7 @@ def contact_forces(
                 _apply(node_r, n, ti.Vector([ft, fn]), n_finger, diag)
                 diag[D_PLATE_FY] += fn
                 _record(diag, -g, en, fn, n, KIND_PLATE)
-                _engage(n, node_inv_mass, node_contact_mass, node_contact_on)
+                node_contact_k[n] += k * k_tangent
         if ft == 0.0:
             slave_friction[p, KIND_PLATE] = 0.0
 
@@ -297,7 +291,7 @@ def contact_forces(
                 ft = _friction(slave_slip, slave_friction, slave_friction_start, p, KIND_WALL, k, v[1] * dt, mu, fn)
                 _apply(node_r, n, ti.Vector([fn, ft]), n_finger, diag)
                 _record(diag, -g, en, fn, n, KIND_WALL)
-                _engage(n, node_inv_mass, node_contact_mass, node_contact_on)
+                node_contact_k[n] += k * k_tangent
         if ft == 0.0:
             slave_friction[p, KIND_WALL] = 0.0
 
@@ -317,7 +311,7 @@ def contact_forces(
                 _apply(node_r, n, f, n_finger, diag)
                 diag[D_PROBE_FY] += f[1]
                 _record(diag, -g, en, fn, n, KIND_PROBE)
-                _engage(n, node_inv_mass, node_contact_mass, node_contact_on)
+                node_contact_k[n] += k * k_tangent * _row_factor(nrm)
         if ft == 0.0:
             slave_friction[p, KIND_PROBE] = 0.0
 
@@ -353,8 +347,11 @@ def contact_forces(
                     _apply(node_r, a, -(1.0 - w) * f, n_finger, diag)
                     _apply(node_r, b, -w * f, n_finger, diag)
                     _record(diag, -g, en, fn, n, kind)
-                    _engage(n, node_inv_mass, node_contact_mass, node_contact_on)
-                    _engage(a, node_inv_mass, node_contact_mass, node_contact_on)
-                    _engage(b, node_inv_mass, node_contact_mass, node_contact_on)
+                    # rows of k g g^T, g = [n, -(1 - w) n, -w n] (and the same for the tangent with friction)
+                    spread = 1.0 + ti.abs(1.0 - w) + ti.abs(w)
+                    kr = k * k_tangent * _row_factor(nrm) * spread
+                    node_contact_k[n] += kr
+                    node_contact_k[a] += ti.abs(1.0 - w) * kr
+                    node_contact_k[b] += ti.abs(w) * kr
             if ft == 0.0:
                 slave_friction[p, kind] = 0.0

@@ -48,8 +48,9 @@ nd = ti.types.ndarray()
     F_BETA,
     F_BONE_INV_MASS,
     F_BONE_PUSH,
-) = range(16)
-N_FPARAMS = 16
+    F_CONTACT_MASS,
+) = range(17)
+N_FPARAMS = 17
 # iparams layout (int32)
 (
     I_NODES,
@@ -98,12 +99,14 @@ def _gather(
     node_slot_index: ti.template(),
     slot_force: ti.template(),
     node_r: ti.template(),
+    node_contact_k: ti.template(),
 ):
     for i in range(n_node):
         f = ti.Vector.zero(float, 2)
         for k in range(node_slot_start[i], node_slot_start[i + 1]):
             f += slot_force[node_slot_index[k]]
         node_r[i] = f
+        node_contact_k[i] = 0.0  # the contact loop, which follows, adds this step's contact stiffness
 
 
 @ti.func
@@ -150,9 +153,7 @@ def _forces(
     slave_slip: ti.template(),
     slave_neighbors: ti.template(),
     node_normal: ti.template(),
-    node_inv_mass: ti.template(),
-    node_contact_mass: ti.template(),
-    node_contact_on: ti.template(),
+    node_contact_k: ti.template(),
     surf_seg_nodes: ti.template(),
     surf_seg_body: ti.template(),
     surf_seg_offset: ti.template(),
@@ -243,7 +244,7 @@ def _forces(
         iparams[I_SLOT_HINGE],
         diag,
     )
-    _gather(iparams[I_NODES], node_slot_start, node_slot_index, slot_force, node_r)
+    _gather(iparams[I_NODES], node_slot_start, node_slot_index, slot_force, node_r, node_contact_k)
     node_normals(iparams[I_SLAVES], node_X, node_u, slave_node, slave_neighbors, node_normal)
     probe_center = ti.Vector([fparams[F_PROBE_X], fparams[F_PROBE_Y]])
     contact_forces(
@@ -265,9 +266,7 @@ def _forces(
         surf_seg_body,
         surf_seg_offset,
         node_normal,
-        node_inv_mass,
-        node_contact_mass,
-        node_contact_on,
+        node_contact_k,
         fparams[F_PENALTY],
         fparams[F_MU],
         fparams[F_DT],
@@ -290,6 +289,8 @@ def _update(
     node_r: ti.template(),
     node_r_prev: ti.template(),
     node_inv_mass: ti.template(),
+    node_contact_k: ti.template(),
+    node_contact_mass: ti.template(),
     node_group: ti.template(),
     plate_motion: ti.template(),
     fparams: ti.template(),
@@ -364,8 +365,18 @@ def _update(
     ke = 0.0
     ke_mid = 0.0
     ref2 = 0.0
+    contact_mass = fparams[F_CONTACT_MASS]
     for i in range(n_node):
         im = node_inv_mass[i]
+        need = contact_mass * node_contact_k[i]
+        if need > node_contact_mass[i]:
+            # relaxation: the node's mass takes its share of the contact stiffness it now feels
+            # (masses only grow within an increment, so the step stays stable)
+            for k in ti.static(range(2)):
+                if im[k] > 0.0:
+                    im[k] = 1.0 / (1.0 / im[k] + need - node_contact_mass[i])
+            node_inv_mass[i] = im
+            node_contact_mass[i] = need
         r = node_r[i]
         v = node_v[i]
         grp = node_group[i]
@@ -444,8 +455,8 @@ def advance(
     slave_slip: nd,
     slave_neighbors: nd,
     node_normal: nd,
+    node_contact_k: nd,
     node_contact_mass: nd,
-    node_contact_on: nd,
     surf_seg_nodes: nd,
     surf_seg_body: nd,
     surf_seg_offset: nd,
@@ -509,9 +520,7 @@ def advance(
                     slave_slip,
                     slave_neighbors,
                     node_normal,
-                    node_inv_mass,
-                    node_contact_mass,
-                    node_contact_on,
+                    node_contact_k,
                     surf_seg_nodes,
                     surf_seg_body,
                     surf_seg_offset,
@@ -532,6 +541,8 @@ def advance(
                         node_r,
                         node_r_prev,
                         node_inv_mass,
+                        node_contact_k,
+                        node_contact_mass,
                         node_group,
                         plate_motion,
                         fparams,
@@ -583,9 +594,7 @@ def advance(
             slave_slip,
             slave_neighbors,
             node_normal,
-            node_inv_mass,
-            node_contact_mass,
-            node_contact_on,
+            node_contact_k,
             surf_seg_nodes,
             surf_seg_body,
             surf_seg_offset,
@@ -599,7 +608,20 @@ def advance(
             iparams,
             diag,
         )
-        _update(node_u, node_v, node_r, node_r_prev, node_inv_mass, node_group, plate_motion, fparams, iparams, diag)
+        _update(
+            node_u,
+            node_v,
+            node_r,
+            node_r_prev,
+            node_inv_mass,
+            node_contact_k,
+            node_contact_mass,
+            node_group,
+            plate_motion,
+            fparams,
+            iparams,
+            diag,
+        )
 
 
 @ti.kernel
@@ -633,8 +655,8 @@ def stiffness_bound(
 ):
     """Row-sum bound of the tangent stiffness of solids, membranes, bending and gas per node (N/m per
     unit depth), for the fictitious masses and the stable time step; the contact penalty's share is
-    added on the host (`solver.contact_stiffness_bound`), as relaxation masses take it only where
-    contact acts."""
+    added elsewhere: for the stable time step on the host (`dynamics.contact_stiffness_bound`), for
+    relaxation masses in `_update`, as the contacts act."""
     ti.loop_config(serialize=True)
     for i in range(iparams[I_NODES]):
         node_stiffness[i] = 0.0
