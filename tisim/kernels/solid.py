@@ -260,41 +260,32 @@ def solid_stiffness_bound(
         h = rel * ti.sqrt(ti.abs(elem_area0[e]))
         row = ti.Matrix.zero(float, 4, 2)
         for c in range(8):
-            dU = ti.Matrix.zero(float, 4, 2)
-            for a in ti.static(range(4)):
-                for i in ti.static(range(2)):
-                    if c == 2 * a + i:
-                        dU[a, i] = h
-            fp, _w, _j, _jb = _element_force(
-                e,
-                U + dU,
-                model,
-                prm,
-                elem_grad,
-                elem_weight,
-                elem_dX,
-                elem_area0,
-                0,
-                VISCO_OFF,
-                elem_visc_S,
-                elem_visc_Q,
-                visc_coeff,
-            )
-            fm, _w2, _j2, _jb2 = _element_force(
-                e,
-                U - dU,
-                model,
-                prm,
-                elem_grad,
-                elem_weight,
-                elem_dX,
-                elem_area0,
-                0,
-                VISCO_OFF,
-                elem_visc_S,
-                elem_visc_Q,
-                visc_coeff,
-            )
-            row += ti.abs(fp - fm) / (2.0 * h)
+            # one column of K_e: (f(U + h e_c) - f(U - h e_c)) / 2h, the two evaluations in one
+            # loop so that the element force is compiled once
+            col = ti.Matrix.zero(float, 4, 2)
+            for side in range(2):
+                sign = 1.0 - 2.0 * side
+                dU = ti.Matrix.zero(float, 4, 2)
+                for a in ti.static(range(4)):
+                    for i in ti.static(range(2)):
+                        if c == 2 * a + i:
+                            dU[a, i] = sign * h
+                f, _w, _j, _jb = _element_force(
+                    e,
+                    U + dU,
+                    model,
+                    prm,
+                    elem_grad,
+                    elem_weight,
+                    elem_dX,
+                    elem_area0,
+                    0,
+                    VISCO_OFF,
+                    elem_visc_S,
+                    elem_visc_Q,
+                    visc_coeff,
+                )
+                col += sign * f
+            row += ti.abs(col) / (2.0 * h)
         for a in ti.static(range(4)):
             node_stiffness[elem_nodes[e, a]] += ti.max(row[a, 0], row[a, 1])
