@@ -34,27 +34,11 @@ def main(argv=None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scene override, repeatable")
     args = ap.parse_args(argv)
 
-    from tisim.device import DeviceArrays
+    from slow_mode import converged_run
     from tisim.mesh.fingertip import LAYER_NAMES
-    from tisim.model import build_model
-    from tisim.quasistatic import QuasiStaticRun
-    from tisim.runtime import init_taichi
-    from tisim.scene import load_scene
     from tisim.solver import evaluate
 
-    scene = load_scene(ROOT / "scenes" / "single_bubble.yaml", args.set)
-    init_taichi("cpu", "f64", 1)
-    m = build_model(scene)
-    dev = DeviceArrays(m, "f64")
-    run = QuasiStaticRun(scene, m, dev, None)
-    run.inflate()
-    run.place()
-    dd = scene.loading.max_displacement / scene.loading.increments
-    run.reached = [(0.0, dev.get("node_u"))]
-    for k in range(args.increment + 1):
-        stats, _ = run._reach(k * dd, f"increment {k}", 0)
-        if stats is None:
-            raise SystemExit(f"increment {k} failed: {run.failure}")
+    scene, m, dev, run = converged_run(args.set, args.increment + 1)
     u0 = dev.get("node_u")
     relax = run.relax
     relax.update_masses()

@@ -41,22 +41,17 @@ def coarse_basis(X: np.ndarray, n_nodes: int, free: np.ndarray, cell: float) -> 
     return np.array(cols).T
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--increment", type=int, default=7)
-    ap.add_argument("--steps", type=int, default=12000, help="steps of the reference relaxation")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scene override, repeatable")
-    ap.add_argument("-o", "--output", default=str(ROOT / "docs" / "performance" / "slow_mode.png"))
-    args = ap.parse_args(argv)
-
+def converged_run(overrides: list[str], n_increments: int):
+    """scenes/single_bubble.yaml (with `overrides`) inflated, placed and relaxed through its first
+    `n_increments` increments (0 = the touching state), f64 on one thread: (scene, model, device
+    arrays, QuasiStaticRun), the state that of the last of them."""
     from tisim.device import DeviceArrays
-    from tisim.kernels import step as K
     from tisim.model import build_model
     from tisim.quasistatic import QuasiStaticRun
     from tisim.runtime import init_taichi
     from tisim.scene import load_scene
 
-    scene = load_scene(ROOT / "scenes" / "single_bubble.yaml", args.set)
+    scene = load_scene(ROOT / "scenes" / "single_bubble.yaml", overrides)
     init_taichi("cpu", "f64", 1)
     m = build_model(scene)
     dev = DeviceArrays(m, "f64")
@@ -65,10 +60,27 @@ def main(argv=None) -> int:
     run.place()
     dd = scene.loading.max_displacement / scene.loading.increments
     run.reached = [(0.0, dev.get("node_u"))]
-    for k in range(args.increment):
+    for k in range(n_increments):
         stats, _ = run._reach(k * dd, f"increment {k}", 0)
         if stats is None:
             raise SystemExit(f"increment {k} failed: {run.failure}")
+    return scene, m, dev, run
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--increment", type=int, default=7)
+    ap.add_argument("--steps", type=int, default=12000, help="steps of the reference relaxation")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scene override, repeatable")
+    ap.add_argument("-o", "--output", default=str(ROOT / "docs" / "performance" / "slow_mode.png"))
+    args = ap.parse_args(argv)
+    if args.steps < 2200:
+        ap.error(f"--steps: expected >= 2200 (the snapshot at step 2,100 needs a later reference), got {args.steps}")
+
+    from tisim.kernels import step as K
+
+    scene, m, dev, run = converged_run(args.set, args.increment)
+    dd = scene.loading.max_displacement / scene.loading.increments
     run._start_from(args.increment * dd)
     run.relax.reset_motion()
     run.relax.update_masses()
