@@ -5,7 +5,7 @@ joins a node's mass only as far as the node takes part in a contact."""
 import numpy as np
 import pytest
 
-from conftest import Harness, block_model
+from conftest import SCENES, Harness, block_model
 from test_contact import H as H_PLATE
 from test_contact import block_on_plate
 from tisim.kernels import step as K
@@ -113,3 +113,45 @@ def test_contact_mass_joins_only_the_nodes_in_contact(friction):
             assert np.all(after[free & touching[:, None]] < before[free & touching[:, None]])
         else:
             np.testing.assert_array_equal(after, before)
+
+
+@pytest.mark.parametrize("friction", [0.0, 0.3])
+def test_contact_stiffness_rows_bound_the_skin_membrane_contact_tangent(friction):
+    """The coarse single bubble pressed 3 mm (skin on membrane, both surfaces slaves of each other,
+    the base film on the plate): the contact stiffness row sums the step accumulates (node_contact_k)
+    must bound the absolute row sums of the contact part of the real tangent, i.e. the tangent
+    with the penalty on minus the tangent with it off, by finite differences over every surface dof.
+    The bound leaves out the normal-rotation terms (of order f_n / l, f_n = eps l p with the
+    penetration p below 1 % of l), hence the 2 % allowance; it takes the full penalty where the
+    smoothed onset's slope is eps l p / delta (measured: without friction the real rows are 12-15 % of it here;
+    counting the slope instead gave no fewer steps, 34,250 against 33,000 on the default scene).
+    Held nodes need no mass and are left out."""
+    import tisim
+
+    coarse = ["mesh.element_size=0.8e-3", "loading.increments=5", f"contact.friction={friction}"]
+    scene = tisim.load_scene(SCENES / "single_bubble.yaml", coarse)
+    result = tisim.simulate(scene)
+    assert result.converged
+    h = Harness(result.model, scene=scene)
+    u = result.frames_u[-1]
+    h.residual(u)
+    bound = h.dev.get("node_contact_k")
+    penalty = h.dev.fparams[K.F_PENALTY]
+    rows = np.zeros(u.shape)
+    eps = 1e-9
+    for node in np.unique(result.model.slave_node):
+        for k in range(2):
+            col = []
+            for p in (penalty, 0.0):
+                h.dev.set_params(PENALTY=p)
+                up, um = u.copy(), u.copy()
+                up[node, k] += eps
+                um[node, k] -= eps
+                col.append((h.residual(up)[0] - h.residual(um)[0]) / (2 * eps))
+            h.dev.set_params(PENALTY=penalty)
+            rows += np.abs(col[0] - col[1])
+    moving = ~result.model.node_fixed.all(axis=1)
+    rows = rows.max(axis=1)[moving]
+    bound = bound[moving]
+    assert (rows > 0).sum() > 10  # skin-membrane and plate contacts are active
+    assert np.all(bound >= 0.98 * rows), np.max(rows / np.maximum(bound, 1e-300))
