@@ -129,7 +129,6 @@ class DynamicStepper:
         coeff = np.array([[math.exp(-dt / t.tau), t.g * math.exp(-0.5 * dt / t.tau)] for t in dmp.prony]).reshape(-1, 2)
         dev.put_viscous_terms(coeff)
         dev.put("node_inv_mass", free / mass[:, None])
-        dev.put("node_contact_mass", np.zeros(model.n_nodes))
         dev.put("node_v", np.zeros((model.n_nodes, 2)))
         dev.put("node_r_prev", np.zeros((model.n_nodes, 2)))
         dev.arrays["diag"].from_numpy(np.zeros(D.DIAG_SIZE))
