@@ -88,6 +88,7 @@ solver:
   max_steps: 200000
   check_interval: 50
   mass_safety: 1.25                      # fictitious masses = 1.25 x the stiffness bound (1 = stability limit)
+  coarse_spacing: 4.0e-3                 # coarse modes of the relaxation: bilinear hats on a 4 mm grid (0: none)
   parallel: auto
   extrapolate: true
   extrapolation_order: 2                  # quadratic start guess through the last three converged states

@@ -19,9 +19,17 @@ RAILS = {  # name: (scene, overrides, phrase in the diagnostic, converged increm
     "non-finite": ("bare_finger", ["solver.mass_safety=0.1"], "non-finite displacement or force at node", 1),
     # masses just too light (the bound's limit is 1): the motion grows over a few checks. A thicker outer
     # skin, because in the 0.1 mm skin the growing mode inverts an element before the energy check sees it.
+    # Without coarse modes: with them the unstable motion spreads over the section, its strain energy grows
+    # as fast as its kinetic energy, and the run stops on the non-finite rail instead (measured at
+    # mass_safety 0.75 and 0.8, step 66 and 170; that rail is the case above).
     "instability": (
         "bare_finger",
-        ["solver.mass_safety=0.7", "solver.check_interval=5", "fingertip.layers.outer_skin.thickness=0.4e-3"],
+        [
+            "solver.mass_safety=0.7",
+            "solver.check_interval=5",
+            "fingertip.layers.outer_skin.thickness=0.4e-3",
+            "solver.coarse_spacing=0",
+        ],
         "explicit instability during increment 1/5",
         1,
     ),
@@ -32,7 +40,7 @@ RAILS = {  # name: (scene, overrides, phrase in the diagnostic, converged increm
         2,
     ),
     "penetration": ("bare_finger", ["contact.penalty_scale=0.01"], "x mesh.element_size, limit contact.max_pen", 4),
-    "no convergence": ("single_bubble", ["solver.max_steps=2000"], "did not converge within solver.max_steps", 1),
+    "no convergence": ("single_bubble", ["solver.max_steps=300"], "did not converge within solver.max_steps", 1),
 }
 
 

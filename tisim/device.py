@@ -35,6 +35,7 @@ _VECTOR = {
     "elem_visc_S",
     "elem_visc_Q",
     "visc_coeff",
+    "mode_state",
 }
 _MODEL_ARRAYS = (
     "node_X",
@@ -103,6 +104,8 @@ class DeviceArrays:
         self.put("node_contact_k", np.zeros(n))  # contact stiffness row sums of the latest step
         self.put("node_contact_mass", np.zeros(n))  # relaxation: the contact share in node_inv_mass
         self.put("node_normal", np.zeros((n, 2)))
+        self.put("elem_tangent", np.zeros((e, 8, 8)))  # element tangents of the latest stiffness bound
+        self.put_modes(np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0))
         self.put("slot_force", np.zeros((model.n_slots, 2)))
         self.put("elem_J", np.ones(e))
         self.put("cell_area", np.zeros(c))
@@ -146,6 +149,16 @@ class DeviceArrays:
         self.put("visc_coeff", np.asarray(coeff).reshape(-1, 2))
         self.put("elem_visc_S", np.zeros((e, 4, 3)))
         self.put("elem_visc_Q", np.zeros((e, 4, t, 3)))
+
+    def put_modes(self, start: np.ndarray, dof: np.ndarray, weight: np.ndarray) -> None:
+        """Coarse modes of the relaxation (`tisim.coarse`) as CSR entries: mode j moves dof
+        dof[k] (2 node + component) by weight[k] for k in [start[j], start[j + 1]); their state
+        (mode_state columns K.MODE_*: velocity, residuals, inverse mass, contact share) zeroed. The
+        solver switches them on with the MODES parameter."""
+        self.put("mode_entry_start", start)
+        self.put("mode_entry_dof", dof)
+        self.put("mode_entry_weight", weight)
+        self.put("mode_state", np.zeros((len(start) - 1, K.N_MODE_STATE)))
 
     def get(self, name: str) -> np.ndarray:
         """Download array `name` to numpy as float64 (the `diag` buffer as stored)."""

@@ -136,6 +136,7 @@ class DynamicStepper:
             DT=dt,
             DAMPING=K.DAMP_FIXED,
             CONTACT_MASS=0.0,  # real masses: no contact share added
+            MODES=0,  # and no coarse modes (they belong to the relaxation)
             DAMP_FIXED=dmp.rayleigh_alpha,
             BETA=dmp.rayleigh_beta,
             DYNAMIC=1,

@@ -396,6 +396,12 @@ class Solver:
     extrapolation_order: int = _f(
         2, "order of that extrapolation: 1 linear (last two states), 2 quadratic (last three)", "", lo=1, hi=2
     )
+    coarse_spacing: float = _f(
+        4.0e-3,
+        "grid spacing of the relaxation's coarse modes (bilinear hats over the solids; 0: none)",
+        "m",
+        lo=0.0,
+    )
     kernel_optimization: bool = _f(
         True, "Taichi IR optimisations (false: kernels compile ~7x faster on an empty cache, steps ~4 % slower)"
     )

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .coarse import CoarseMassBound, hat_modes
 from .device import DeviceArrays
 from .kernels import diag as D
 from .kernels import step as K
@@ -142,6 +143,14 @@ class Relaxation:
         self.serial = spec.parallel == "serial" or (spec.parallel == "auto" and auto_serial)
         self.force_floor = force_floor
         self.free = ~model.node_fixed
+        self.coarse = None  # the augmented rows of the coarse modes' masses (`tisim.coarse`), if any
+        if spec.coarse_spacing > 0.0 and model.n_finger_nodes > 0:
+            modes = hat_modes(model, spec.coarse_spacing)
+            if modes.n_modes:
+                dev.put_modes(modes.entry_start, 2 * modes.entry_node + modes.entry_comp, modes.entry_weight)
+                self.coarse = CoarseMassBound(model, modes)
+                self.n_modes = modes.n_modes
+                self.mode_sum = float(np.abs(self.coarse.phi).sum(axis=1).max())  # S: largest sum_k |Phi_lk|
 
     # -- masses
     def update_masses(self) -> None:
@@ -152,12 +161,22 @@ class Relaxation:
         evaluate(dev)  # current areas, pressures and contact candidates
         dev.call(K.stiffness_bound)
         k = dev.get("node_stiffness")
+        n_modes = 0
+        if self.coarse is not None and dev.iparams[K.I_ELEMS] > 0:  # (no modes while the solids are off)
+            node_extra, mode_row = self.coarse.rows(dev.get("elem_tangent"))
+            k = k + node_extra
+            state = np.zeros((self.n_modes, K.N_MODE_STATE))  # at rest, no contact share yet
+            state[:, K.MODE_INV_MASS] = np.where(mode_row > 0.0, 4.0 / (self.spec.mass_safety * mode_row), 0.0)
+            dev.put("mode_state", state)
+            n_modes = self.n_modes
+        dev.set_params(MODES=n_modes)
         k = np.where(k > 0.0, k, max(float(k.max(initial=0.0)), 1.0))
         mass = self.spec.mass_safety * k / 4.0
         dev.put("node_inv_mass", self.free / mass[:, None])
         # the contact penalty's share joins a node's mass in the step kernel, as far as the node feels it
         dev.put("node_contact_mass", np.zeros(self.model.n_nodes))
-        dev.set_params(CONTACT_MASS=self.spec.mass_safety / 4.0)
+        # with modes, a contact row also couples through them: (1 + S) its own (`_mode_residuals`)
+        dev.set_params(CONTACT_MASS=self.spec.mass_safety / 4.0 * (1.0 + (self.mode_sum if n_modes else 0.0)))
 
     def reset_motion(self) -> None:
         """Start an increment from rest; the friction state of the previous one is committed."""

@@ -243,13 +243,15 @@ def solid_stiffness_bound(
     elem_visc_Q: ti.template(),
     visc_coeff: ti.template(),
     node_stiffness: ti.template(),
+    elem_tangent: ti.template(),
 ):
     """Gershgorin bound of each node's stiffness row sum (N/m per unit depth): the absolute row
     sums of every element's tangent K_e = d f_e / d u_e at the current state, added over the
     elements (>= the row sums of the assembled tangent, by the triangle inequality). K_e is
     formed column by column from central differences of the element force (step 1e-6 of the
     element size in f64, 1e-3 in f32: truncation and round-off both far below the 1 % that
-    matters for masses), so it is exact for every law the element force implements."""
+    matters for masses), so it is exact for every law the element force implements. K_e itself
+    goes to elem_tangent[e, 2a + i, 2b + j] (for the coarse modes' masses, `tisim.coarse`)."""
     rel = ti.static(1e-3 if impl.get_runtime().default_fp == ti.f32 else 1e-6)
     ti.loop_config(serialize=True)
     for e in range(n_elem):
@@ -286,6 +288,10 @@ def solid_stiffness_bound(
                     visc_coeff,
                 )
                 col += sign * f
-            row += ti.abs(col) / (2.0 * h)
+            col /= 2.0 * h
+            row += ti.abs(col)
+            for a in ti.static(range(4)):
+                for i in ti.static(range(2)):
+                    elem_tangent[e, 2 * a + i, c] = col[a, i]
         for a in ti.static(range(4)):
             node_stiffness[elem_nodes[e, a]] += ti.max(row[a, 0], row[a, 1])

@@ -75,10 +75,14 @@ N_FPARAMS = 17
     I_VISCO_TERMS,
     I_VISCO_MODE,
     I_SEGMENT_NORMALS,
-) = range(22)
-N_IPARAMS = 22
+    I_MODES,
+) = range(23)
+N_IPARAMS = 23
 
 DAMP_NONE, DAMP_ADAPTIVE, DAMP_FIXED = 0, 1, 2
+# mode_state columns (coarse modes of the relaxation, `tisim.coarse`)
+MODE_V, MODE_R, MODE_G, MODE_INV_MASS, MODE_CONTACT_MASS = 0, 1, 2, 3, 4
+N_MODE_STATE = 5
 
 
 @ti.func
@@ -283,6 +287,38 @@ def _forces(
 
 
 @ti.func
+def _mode_residuals(
+    n_mode,
+    mode_entry_start: ti.template(),
+    mode_entry_dof: ti.template(),
+    mode_entry_weight: ti.template(),
+    mode_state: ti.template(),
+    node_r: ti.template(),
+    node_contact_k: ti.template(),
+    contact_mass,
+):
+    """Each coarse mode's residual Phi_j . r into MODE_G, and its mass grown, as the fine masses
+    are, to its share of the contact stiffness: the Gershgorin row of Phi_j^T K_c [I Phi] is at
+    most (1 + S) sum_i |Phi_ij| c_i, c_i the contact rows of node i and S the modes' largest sum
+    sum_k |Phi_lk| at a dof (`contact_mass` holds mass_safety / 4 (1 + S))."""
+    for j in range(n_mode):
+        g = 0.0
+        c = 0.0
+        for k in range(mode_entry_start[j], mode_entry_start[j + 1]):
+            dof = mode_entry_dof[k]
+            w = mode_entry_weight[k]
+            g += w * node_r[dof // 2][dof % 2]
+            c += ti.abs(w) * node_contact_k[dof // 2]
+        st = mode_state[j]
+        st[MODE_G] = g
+        need = contact_mass * c
+        if need > st[MODE_CONTACT_MASS] and st[MODE_INV_MASS] > 0.0:
+            st[MODE_INV_MASS] = 1.0 / (1.0 / st[MODE_INV_MASS] + need - st[MODE_CONTACT_MASS])
+            st[MODE_CONTACT_MASS] = need
+        mode_state[j] = st
+
+
+@ti.func
 def _update(
     node_u: ti.template(),
     node_v: ti.template(),
@@ -292,15 +328,24 @@ def _update(
     node_contact_k: ti.template(),
     node_contact_mass: ti.template(),
     node_group: ti.template(),
+    mode_entry_start: ti.template(),
+    mode_entry_dof: ti.template(),
+    mode_entry_weight: ti.template(),
+    mode_state: ti.template(),
     plate_motion: ti.template(),
     fparams: ti.template(),
     iparams: ti.template(),
     diag: ti.template(),
 ):
     n_node = iparams[I_NODES]
+    n_mode = iparams[I_MODES]
     dt = fparams[F_DT]
     mode = iparams[I_DAMPING]
     start = 0.5 if diag[D.D_STEPS] == 0.0 else 1.0  # central difference from rest: half a step first
+    contact_mass = fparams[F_CONTACT_MASS]
+    _mode_residuals(
+        n_mode, mode_entry_start, mode_entry_dof, mode_entry_weight, mode_state, node_r, node_contact_k, contact_mass
+    )
     if mode == DAMP_ADAPTIVE:
         # Rayleigh quotient of the current motion: r(n) - r(n-1) = -K v(n-1/2) dt, so
         # omega^2 = -sum (dr . v) / (dt sum m v^2); the motion left late in an increment is the
@@ -316,6 +361,13 @@ def _update(
                 if im[k] > 0.0:
                     rq_num += -dr[k] * v[k] / dt
                     rq_den += v[k] * v[k] / im[k]
+        for j in range(n_mode):
+            # the coarse modes' share: the sum stays the quadratic form of the physical
+            # velocity v + Phi q' (their residual is Phi^T r)
+            st = mode_state[j]
+            if st[MODE_INV_MASS] > 0.0:
+                rq_num += -(st[MODE_G] - st[MODE_R]) * st[MODE_V] / dt
+                rq_den += st[MODE_V] * st[MODE_V] / st[MODE_INV_MASS]
         diag[D.D_RQ_NUM] = rq_num
         diag[D.D_RQ_DEN] = rq_den
     c = fparams[F_DAMP_FIXED]
@@ -365,7 +417,6 @@ def _update(
     ke = 0.0
     ke_mid = 0.0
     ref2 = 0.0
-    contact_mass = fparams[F_CONTACT_MASS]
     for i in range(n_node):
         im = node_inv_mass[i]
         need = contact_mass * node_contact_k[i]
@@ -402,6 +453,25 @@ def _update(
         else:
             diag[D.D_NONFINITE] = i + 1
         node_r_prev[i] = r
+    for j in range(n_mode):
+        # coarse modes (relaxation only): the same update for q, then u += dt Phi q'
+        st = mode_state[j]
+        im = st[MODE_INV_MASS]
+        if im <= 0.0:
+            continue
+        g = st[MODE_G]
+        q_old = st[MODE_V]
+        q = ((2.0 - cd) * q_old + 2.0 * start * dt * g * im) / (2.0 + cd)
+        if ti.math.isnan(q) or ti.math.isinf(q):
+            diag[D.D_NONFINITE] = mode_entry_dof[mode_entry_start[j]] // 2 + 1
+        else:
+            ke += 0.5 * q * q / im
+            ke_mid += 0.5 * q_old * q / im
+            mode_state[j][MODE_V] = q
+            mode_state[j][MODE_R] = g
+            for k in range(mode_entry_start[j], mode_entry_start[j + 1]):
+                dof = mode_entry_dof[k]
+                node_u[dof // 2][dof % 2] += dt * q * mode_entry_weight[k]
     diag[D.D_RES2] += res2
     diag[D.D_KE] += ke
     diag[D.D_KE_MID] += ke_mid
@@ -457,6 +527,10 @@ def advance(
     node_normal: nd,
     node_contact_k: nd,
     node_contact_mass: nd,
+    mode_entry_start: nd,
+    mode_entry_dof: nd,
+    mode_entry_weight: nd,
+    mode_state: nd,
     surf_seg_nodes: nd,
     surf_seg_body: nd,
     surf_seg_offset: nd,
@@ -544,6 +618,10 @@ def advance(
                         node_contact_k,
                         node_contact_mass,
                         node_group,
+                        mode_entry_start,
+                        mode_entry_dof,
+                        mode_entry_weight,
+                        mode_state,
                         plate_motion,
                         fparams,
                         iparams,
@@ -617,6 +695,10 @@ def advance(
             node_contact_k,
             node_contact_mass,
             node_group,
+            mode_entry_start,
+            mode_entry_dof,
+            mode_entry_weight,
+            mode_state,
             plate_motion,
             fparams,
             iparams,
@@ -650,6 +732,7 @@ def stiffness_bound(
     cell_area: nd,
     cell_perimeter: nd,
     node_stiffness: nd,
+    elem_tangent: nd,
     fparams: nd,
     iparams: nd,
 ):
@@ -675,6 +758,7 @@ def stiffness_bound(
         elem_visc_Q,
         visc_coeff,
         node_stiffness,
+        elem_tangent,
     )
     membrane_stiffness_bound(
         iparams[I_SEGS],

@@ -1,0 +1,155 @@
+"""Coarse modes of the dynamic relaxation (`tisim.coarse`): the hats, the augmented stiffness rows
+their masses come from, the stability of the unit step with them, their contact share, and that
+they change how fast the relaxation converges but not where it ends."""
+
+import numpy as np
+import pytest
+
+from conftest import SCENES, Harness, block_model
+from test_contact import H as H_PLATE
+from test_contact import block_on_plate
+from test_masses import LE, MR, deformed, fd_tangent, node_bound
+from tisim.coarse import hat_modes
+from tisim.kernels import step as K
+from tisim.mesh.block import block_mesh
+from tisim.model import build_model
+from tisim.scene import load_scene
+
+H = 1e-3
+
+
+def layered_block(spacing: float, nx: int = 8, ny: int = 6):
+    """A soft block (pulp-like Mooney-Rivlin) under a stiff top layer (skin-like, 30x the shear
+    modulus) held at its bottom: its smooth modes are the slow ones of the fingertip."""
+    X, quads = block_mesh(nx * H, ny * H, nx, ny, distortion=0.2, seed=5)
+    layer = np.where(np.arange(len(quads)) // nx == ny - 1, 1, 0)
+    fixed = np.zeros((len(X), 2), bool)
+    fixed[X[:, 1] < 1e-9] = True
+    scene = load_scene({"fingertip": None, "mesh": {"element_size": H}, "solver": {"coarse_spacing": spacing}})
+    return Harness(block_model(X, quads, [MR, LE], H, layer=layer, fixed=fixed), scene=scene), X
+
+
+def test_hats_are_a_partition_of_unity_on_the_free_fingertip_dofs():
+    """Default scene: every free fingertip dof is moved by hats whose weights sum to 1 (bilinear
+    interpolation of a constant), held dofs and bubble nodes by none."""
+    m = build_model(load_scene(SCENES / "single_bubble.yaml"))
+    modes = hat_modes(m, 4e-3)
+    phi = modes.matrix(m.n_nodes)
+    total = phi.sum(axis=1).reshape(-1, 2)
+    free = ~m.node_fixed
+    finger = np.arange(m.n_nodes) < m.n_finger_nodes
+    assert np.all(phi >= 0.0)
+    np.testing.assert_allclose(total[free & finger[:, None]], 1.0, atol=1e-12)
+    assert np.all(total[~free] == 0.0) and np.all(total[~finger] == 0.0)
+    assert 30 < modes.n_modes < 100  # 16 x 14 mm section on a 4 mm grid, x and y
+
+
+def test_k_phi_is_the_directional_derivative_of_the_residual():
+    """At a large deformation, K Phi assembled from the element tangents equals the central
+    difference of the residual along each mode: the scatter to dofs, the dof order of K_e
+    and the zeroed held rows are right."""
+    h, X = layered_block(3 * H)
+    u = deformed(X, 2) * 0.5
+    node_bound(h, u)  # forms elem_tangent at u
+    k_phi = h.relax.coarse.k_phi(h.dev.get("elem_tangent"))
+    phi = h.relax.coarse.phi
+    free = ~h.model.node_fixed.reshape(-1)
+    eps = 1e-7 * H
+    for j in range(phi.shape[1]):
+        step = phi[:, j].reshape(-1, 2) * eps
+        rp, _ = h.residual(u + step)
+        rm, _ = h.residual(u - step)
+        fd = -(rp - rm).reshape(-1) / (2 * eps) * free
+        np.testing.assert_allclose(k_phi[:, j], fd, atol=1e-6 * np.abs(fd).max())
+
+
+def test_augmented_masses_keep_the_unit_step_stable_and_lift_the_slow_modes():
+    """Coarse single bubble pressed 1.8 mm (skin on membrane, base film on the plate): the
+    augmented system [I Phi]^T K [I Phi], K the real tangent by finite differences (contact
+    included), with the masses the solver sets (fine: bound + rows of K Phi + (1 + S) contact
+    rows; modes: their rows + their contact share), has lambda_max(M^-1 K) <= 4 / mass_safety,
+    so the unit step stays stable; its lowest positive eigenvalue, the slowest motion the
+    relaxation must remove, is raised at least 20x over the fine masses alone (measured 45x)."""
+    import tisim
+
+    coarse = ["mesh.element_size=0.8e-3", "loading.increments=5", "loading.max_displacement=1.8e-3"]
+    scene = tisim.load_scene(SCENES / "single_bubble.yaml", coarse + ["solver.coarse_spacing=4e-3"])
+    result = tisim.simulate(scene)
+    assert result.converged
+    h = Harness(result.model, scene=scene)
+    u = result.frames_u[-1]
+    free = ~h.model.node_fixed.reshape(-1)
+    k = fd_tangent(h, u, 1e-9)
+    k = 0.5 * (k + k.T)[np.ix_(free, free)]
+    bound = node_bound(h, u)
+    h.residual(u)
+    c = h.dev.get("node_contact_k")
+    assert (c > 0).sum() > 10
+    extra, mode_row = h.relax.coarse.rows(h.dev.get("elem_tangent"))
+    safety = h.scene.solver.mass_safety
+    phi = h.relax.coarse.phi
+    s_max = np.abs(phi).sum(axis=1).max()
+    mode_row = mode_row + (1 + s_max) * (np.abs(phi).T @ np.repeat(c, 2))
+    phi = phi[free]
+
+    def spectrum(inv_m, kk):
+        s = np.sqrt(inv_m)
+        lam = np.linalg.eigvalsh(s[:, None] * kk * s[None, :])
+        return lam[-1], lam[lam > 1e-9 * lam[-1]][0]
+
+    fine_max, fine_min = spectrum(np.repeat(4.0 / (safety * (bound + c)), 2)[free], k)
+    k_aug = np.block([[k, k @ phi], [phi.T @ k, phi.T @ k @ phi]])
+    fine_aug = np.repeat(4.0 / (safety * (bound + extra + (1 + s_max) * c)), 2)[free]
+    aug_max, aug_min = spectrum(np.concatenate([fine_aug, 4.0 / (safety * mode_row)]), k_aug)
+    assert fine_max <= 4.0 / safety and aug_max <= 4.0 / safety
+    assert aug_min >= 20.0 * fine_min, (aug_min, fine_min)
+
+
+def test_contact_share_joins_the_modes_that_move_contact_nodes():
+    """Block pressed on the plate with modes on: after one step every mode carries (1 + S)
+    mass_safety / 4 sum_i |Phi_ij| c_i more (c the contact rows, S = 1 for one level of hats),
+    and the fine nodes in contact (1 + S) times their own share."""
+    model, hs, sides = block_on_plate()
+    scene = load_scene(
+        {"fingertip": None, "mesh": {"element_size": H_PLATE}, "solver": {"coarse_spacing": 3 * H_PLATE}}
+    )
+    h = Harness(model, scene=scene)
+    u = np.zeros((model.n_nodes, 2))
+    bottom = sides["bottom"]
+    u[bottom, 1] = -np.linspace(-0.01, 0.02, len(bottom)) * H_PLATE
+    h.set_u(u)
+    h.relax.reset_motion()
+    h.relax.update_masses()
+    before = h.dev.get("mode_state")[:, K.MODE_INV_MASS]
+    fine_before = h.dev.get("node_inv_mass")
+    h.dev.call(K.advance, n_steps=1, serial=True)
+    c = h.dev.get("node_contact_k")
+    assert (c > 0).sum() > 2
+    contact_mass = scene.solver.mass_safety / 4.0 * 2.0
+    assert h.dev.fparams[K.F_CONTACT_MASS] == pytest.approx(contact_mass)
+    need = contact_mass * (np.abs(h.relax.coarse.phi).T @ np.repeat(c, 2))
+    after = h.dev.get("mode_state")[:, K.MODE_INV_MASS]
+    np.testing.assert_allclose(1.0 / after, 1.0 / before + need, rtol=1e-12)
+    assert np.any(need > 0) and np.any(need == 0)
+    fine_after = h.dev.get("node_inv_mass")
+    free = fine_before > 0
+    expect = fine_before.copy()
+    expect[free] = 1.0 / (1.0 / fine_before[free] + np.repeat(contact_mass * c, 2).reshape(-1, 2)[free])
+    np.testing.assert_allclose(fine_after, expect, rtol=1e-12)
+
+
+@pytest.mark.parametrize("friction", [0.0, 0.3])
+def test_modes_change_the_pace_not_the_equilibrium(friction):
+    """Coarse single bubble pressed 3 mm with and without modes: the same curve to the
+    relaxation tolerance (2e-3 relative; measured below 1e-3), in fewer steps with modes."""
+    import tisim
+
+    base = ["mesh.element_size=0.8e-3", "loading.increments=5", f"contact.friction={friction}"]
+    runs = {}
+    for spacing in (0.0, 4e-3):
+        scene = tisim.load_scene(SCENES / "single_bubble.yaml", base + [f"solver.coarse_spacing={spacing}"])
+        runs[spacing] = tisim.simulate(scene)
+        assert runs[spacing].converged
+    f0, f1 = runs[0.0].force[1:], runs[4e-3].force[1:]
+    np.testing.assert_allclose(f1, f0, rtol=2e-3)
+    assert runs[4e-3].summary["total_steps"] < runs[0.0].summary["total_steps"]
