@@ -299,14 +299,16 @@ def section_step(repeat: int) -> dict:
 
 
 def section_compile(repeat: int) -> dict:
-    cold, warm = [], []
+    cold, warm, warm_serial = [], [], []
     for _ in range(repeat):
         with tempfile.TemporaryDirectory() as cache:
             env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache)
             _, p = _python([str(Path(__file__).resolve()), "--worker", "compile"], env=env)
             cold.append(json.loads(p.stdout.strip().splitlines()[-1])["total_s"])
-        warm.append(_worker("compile")["total_s"])
-    return {"cold_s": stats(cold), "warm_s": stats(warm)}
+        w = _worker("compile")
+        warm.append(w["total_s"])
+        warm_serial.append(w["advance_serial"] + w["stiffness_bound"])  # the kernels a serial run loads
+    return {"cold_s": stats(cold), "warm_s": stats(warm), "warm_serial_run_s": stats(warm_serial)}
 
 
 def _tisim_run(scene: Path, overrides=(), env=None) -> tuple[float, dict]:
@@ -420,6 +422,7 @@ def table(res: dict) -> str:
         r = res["compile"]
         lines.append(
             f"kernel compile: cold cache {fmt(r['cold_s'], 's', digits=3)}, warm {fmt(r['warm_s'], 's', digits=3)}"
+            f" (serial step + bound {fmt(r['warm_serial_run_s'], 's', digits=3)})"
         )
     if "curve" in res:
         r = res["curve"]
@@ -493,7 +496,8 @@ def main(argv=None) -> int:
         elif name == "compile":
             res[name] = section_compile(args.repeat)
         elif name == "curve":
-            warm = res["compile"]["warm_s"]["median"] if "compile" in res else None
+            # a run below 20,000 elements loads the serial step and the stiffness bound, not the parallel step
+            warm = res["compile"]["warm_serial_run_s"]["median"] if "compile" in res else None
             res[name] = section_curve(args.repeat, warm)
         elif name == "reproduce":
             res[name] = section_reproduce(args.repeat)
