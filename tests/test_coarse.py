@@ -108,7 +108,8 @@ def test_augmented_masses_keep_the_unit_step_stable_and_lift_the_slow_modes():
 def test_contact_share_joins_the_modes_that_move_contact_nodes():
     """Block pressed on the plate with modes on: after one step every mode carries (1 + S)
     mass_safety / 4 sum_i |Phi_ij| c_i more (c the contact rows, S = 1 for one level of hats),
-    and the fine nodes in contact (1 + S) times their own share."""
+    and the fine nodes in contact (1 + S) times their own share; before the step the masses are
+    those of the augmented rows."""
     model, hs, sides = block_on_plate()
     scene = load_scene(
         {"fingertip": None, "mesh": {"element_size": H_PLATE}, "solver": {"coarse_spacing": 3 * H_PLATE}}
@@ -122,6 +123,12 @@ def test_contact_share_joins_the_modes_that_move_contact_nodes():
     h.relax.update_masses()
     before = h.dev.get("mode_state")[:, K.MODE_INV_MASS]
     fine_before = h.dev.get("node_inv_mass")
+    # the masses the solver set: fine nodes from the bound plus the rows of K Phi, modes from their rows
+    extra, mode_row = h.relax.coarse.rows(h.dev.get("elem_tangent"))
+    safety = scene.solver.mass_safety
+    k = h.dev.get("node_stiffness") + extra
+    np.testing.assert_allclose(fine_before, ~model.node_fixed * (4.0 / (safety * k))[:, None], rtol=1e-12)
+    np.testing.assert_allclose(before, 4.0 / (safety * mode_row), rtol=1e-12)
     h.dev.call(K.advance, n_steps=1, serial=True)
     c = h.dev.get("node_contact_k")
     assert (c > 0).sum() > 2
