@@ -11,7 +11,10 @@ the nodes in contact):
 - per layer, the median ratio of the bound to the assembled absolute row sums (1 would
   be exact; the Gershgorin guarantee needs >= 1 at the nodes that limit the step);
 - the largest eigenvalues of M^-1 K (the unit step is stable below 4) and where their
-  modes live, and the lowest ones (the slow modes the relaxation has to remove).
+  modes live, and the lowest ones (the slow modes the relaxation has to remove). With
+  coarse modes (`solver.coarse_spacing`) it is the augmented system [I Phi]^T K [I Phi]
+  with the fine and coarse masses (its zero eigenvalues, the redundancy of the two sets
+  of coordinates, dropped), and where a mode lives is measured by its displacements.
 
 docs/performance.md ("What was tried") quotes its figures.
 """
@@ -35,6 +38,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     from slow_mode import converged_run
+    from tisim.kernels import step as K
     from tisim.mesh.fingertip import LAYER_NAMES
     from tisim.solver import evaluate
 
@@ -80,7 +84,30 @@ def main(argv=None) -> int:
         print(f"  {name:14s} {np.median(bound[sel] / rows[sel]):5.2f}  ({sel.sum()} nodes)")
 
     s = np.sqrt(inv_mass.reshape(-1)[idx])
-    lam, vec = np.linalg.eigh(s[:, None] * tangent * s[None, :])
+    system = tangent
+    if relax.coarse is not None:
+        # the augmented system of the coarse modes: [I Phi]^T K [I Phi] with their masses and contact share
+        phi_all = relax.coarse.phi
+        state = dev.get("mode_state")
+        mode_mass = 1.0 / state[:, K.MODE_INV_MASS] + dev.fparams[K.F_CONTACT_MASS] * (
+            np.abs(phi_all).T @ np.repeat(contact_k, 2)
+        )
+        inv_mass_fine = dev.get("node_inv_mass").copy()
+        share = dev.fparams[K.F_CONTACT_MASS] * contact_k
+        inv_mass_fine[free] = 1.0 / (1.0 / inv_mass_fine[free] + np.repeat(share[:, None], 2, axis=1)[free])
+        phi = phi_all[idx]
+        k_phi = tangent @ phi
+        system = np.block([[tangent, k_phi], [k_phi.T, phi.T @ k_phi]])
+        s = np.sqrt(np.concatenate([inv_mass_fine.reshape(-1)[idx], 1.0 / mode_mass]))
+        print(f"with {phi.shape[1]} coarse modes: the augmented system (zero eigenvalues of its redundancy dropped)")
+    lam, vec = np.linalg.eigh(s[:, None] * system * s[None, :])
+    if relax.coarse is not None:
+        keep = np.abs(lam) > 1e-9 * lam[-1]
+        lam, vec = (
+            lam[keep],
+            vec[: len(idx), keep] * s[: len(idx), None] + phi @ (vec[len(idx) :, keep] * s[len(idx) :, None]),
+        )
+        vec /= np.linalg.norm(vec, axis=0)  # as displacements
     print(f"lambda(M^-1 K): largest {lam[-1]:.3f} (stable below 4), lowest {', '.join(f'{x:.3g}' for x in lam[:5])}")
     for k in (-1, 0, 1):
         w = vec[:, k] ** 2
