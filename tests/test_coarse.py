@@ -66,8 +66,8 @@ def test_k_phi_is_the_directional_derivative_of_the_residual():
 def test_augmented_masses_keep_the_unit_step_stable_and_lift_the_slow_modes():
     """Coarse single bubble pressed 1.8 mm (skin on membrane, base film on the plate): the
     augmented system [I Phi]^T K [I Phi], K the real tangent by finite differences (contact
-    included), with the masses the solver sets (fine: bound + rows of K Phi + (1 + S) contact
-    rows; modes: their rows + their contact share), has lambda_max(M^-1 K) <= 4 / mass_safety,
+    included), with the masses the solver sets (fine: bound + rows of K Phi + the contact rows
+    of the augmented system; modes: their rows + their contact share), has lambda_max(M^-1 K) <= 4 / mass_safety,
     so the unit step stays stable; its lowest positive eigenvalue, the slowest motion the
     relaxation must remove, is raised at least 20x over the fine masses alone (measured 45x)."""
     import tisim
@@ -82,14 +82,20 @@ def test_augmented_masses_keep_the_unit_step_stable_and_lift_the_slow_modes():
     k = fd_tangent(h, u, 1e-9)
     k = 0.5 * (k + k.T)[np.ix_(free, free)]
     bound = node_bound(h, u)
+    h.relax.update_masses()  # switches the modes on (MODES)
+    n_modes = h.dev.iparams[K.I_MODES]
+    assert n_modes == h.relax.coarse.phi.shape[1]
+    h.dev.set_params(MODES=0)
     h.residual(u)
-    c = h.dev.get("node_contact_k")
-    assert (c > 0).sum() > 10
+    c_fine = h.dev.get("node_contact_k")  # the contact rows without modes
+    h.dev.set_params(MODES=n_modes)
+    h.residual(u)
+    c = h.dev.get("node_contact_k")  # and of the augmented system
+    assert (c > 0).sum() > 10 and np.all(c >= c_fine) and np.any(c > c_fine)
     extra, mode_row = h.relax.coarse.rows(h.dev.get("elem_tangent"))
     safety = h.scene.solver.mass_safety
     phi = h.relax.coarse.phi
-    s_max = np.abs(phi).sum(axis=1).max()
-    mode_row = mode_row + (1 + s_max) * (np.abs(phi).T @ np.repeat(c, 2))
+    mode_row = mode_row + np.abs(phi).T @ np.repeat(c, 2)
     phi = phi[free]
 
     def spectrum(inv_m, kk):
@@ -97,20 +103,21 @@ def test_augmented_masses_keep_the_unit_step_stable_and_lift_the_slow_modes():
         lam = np.linalg.eigvalsh(s[:, None] * kk * s[None, :])
         return lam[-1], lam[lam > 1e-9 * lam[-1]][0]
 
-    fine_max, fine_min = spectrum(np.repeat(4.0 / (safety * (bound + c)), 2)[free], k)
+    fine_max, fine_min = spectrum(np.repeat(4.0 / (safety * (bound + c_fine)), 2)[free], k)
     k_aug = np.block([[k, k @ phi], [phi.T @ k, phi.T @ k @ phi]])
-    fine_aug = np.repeat(4.0 / (safety * (bound + extra + (1 + s_max) * c)), 2)[free]
+    fine_aug = np.repeat(4.0 / (safety * (bound + extra + c)), 2)[free]
     aug_max, aug_min = spectrum(np.concatenate([fine_aug, 4.0 / (safety * mode_row)]), k_aug)
     assert fine_max <= 4.0 / safety and aug_max <= 4.0 / safety
     assert aug_min >= 20.0 * fine_min, (aug_min, fine_min)
 
 
 def test_contact_share_joins_the_modes_that_move_contact_nodes():
-    """Block pressed on the plate with modes on: after one step every mode carries (1 + S)
-    mass_safety / 4 sum_i |Phi_ij| c_i more (c the contact rows, S = 1 for one level of hats),
-    and the fine nodes in contact (1 + S) times their own share; before the step the masses are
-    those of the augmented rows."""
-    model, hs, sides = block_on_plate()
+    """Block pressed on the plate with modes on: each penetrating node's contact row in the
+    augmented system is twice the plate's penalty eps l_s (its own row plus the coupling through
+    the hats, which sum to 1 there); after one step every mode carries mass_safety / 4
+    sum_i |Phi_ij| c_i more and each fine node in contact mass_safety / 4 c_i; before the step
+    the masses are those of the augmented rows."""
+    model, _, sides = block_on_plate()
     scene = load_scene(
         {"fingertip": None, "mesh": {"element_size": H_PLATE}, "solver": {"coarse_spacing": 3 * H_PLATE}}
     )
@@ -131,8 +138,14 @@ def test_contact_share_joins_the_modes_that_move_contact_nodes():
     np.testing.assert_allclose(before, 4.0 / (safety * mode_row), rtol=1e-12)
     h.dev.call(K.advance, n_steps=1, serial=True)
     c = h.dev.get("node_contact_k")
-    assert (c > 0).sum() > 2
-    contact_mass = scene.solver.mass_safety / 4.0 * 2.0
+    touching = np.zeros(model.n_nodes, bool)
+    touching[bottom] = u[bottom, 1] < 0.0
+    assert 2 < touching.sum() < len(bottom)
+    slave_k = np.zeros(model.n_nodes)
+    slave_k[model.slave_node] = h.dev.fparams[K.F_PENALTY] * model.slave_length
+    np.testing.assert_allclose(c[touching], 2.0 * slave_k[touching], rtol=1e-12)
+    assert np.all(c[~touching] == 0.0)
+    contact_mass = safety / 4.0
     assert h.dev.fparams[K.F_CONTACT_MASS] == pytest.approx(contact_mass)
     need = contact_mass * (np.abs(h.relax.coarse.phi).T @ np.repeat(c, 2))
     after = h.dev.get("mode_state")[:, K.MODE_INV_MASS]

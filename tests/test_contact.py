@@ -15,7 +15,7 @@ W, HT, NX, NY = 4e-3, 2e-3, 8, 4
 H = W / NX
 
 
-def block_on_plate(friction=0.0, hold_x="one"):
+def block_on_plate(friction=0.0, hold_x="one", coarse_spacing=None):
     """Block resting on the plate (bottom at y = 0); its top carries the prescribed motion."""
     X, quads = block_mesh(W, HT, NX, NY)
     sides = block_boundary(NX, NY)
@@ -35,7 +35,8 @@ def block_on_plate(friction=0.0, hold_x="one"):
             "fingertip": None,
             "mesh": {"element_size": H},
             "contact": {"friction": friction},
-            "solver": {"tolerance": 1e-7, "kinetic_tolerance": 1e-12, "max_steps": 400000},
+            "solver": {"tolerance": 1e-7, "kinetic_tolerance": 1e-12, "max_steps": 400000}
+            | ({} if coarse_spacing is None else {"coarse_spacing": coarse_spacing}),
         }
     )
     return model, Harness(model, scene=scene), sides

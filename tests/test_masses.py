@@ -85,8 +85,8 @@ def test_contact_mass_joins_only_the_nodes_in_contact(friction):
     """Block pressed on the plate so that part of its bottom penetrates: after one step exactly the
     penetrating nodes carry mass_safety x (contact stiffness) / 4 more, the plate's penalty eps l_s
     (twice that with friction's tangential spring); with CONTACT_MASS 0 (true dynamics, whose masses
-    are real) no mass changes."""
-    model, hs, sides = block_on_plate(friction=friction)
+    are real) no mass changes. Without coarse modes (their coupling: tests/test_coarse.py)."""
+    model, hs, sides = block_on_plate(friction=friction, coarse_spacing=0.0)
     u = np.zeros((model.n_nodes, 2))
     bottom = sides["bottom"]
     u[bottom, 1] = -np.linspace(-0.01, 0.02, len(bottom)) * H_PLATE  # left end above, right end in

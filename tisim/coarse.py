@@ -20,9 +20,11 @@ The hats cover every free fingertip dof, skin and nail included: the slow motion
 stiff shells along, and those are what the diagonal masses make heavy. Held dofs and the
 bubbles have none. K Phi comes from the element tangents K_e that the stiffness bound already
 forms (solids: membrane, bending and gas terms act on bubble dofs only). The contact penalty
-couples to a mode through its surface nodes; the step kernel adds that share as contacts act,
-bounded by (1 + S) sum_i |Phi_ij| c_i for mode j and (1 + S) c_i for a fine node, with c_i the
-contact rows of node i and S the largest sum_k |Phi_lk| at a dof (1 for one level of hats).
+couples to a mode through its surface nodes: `contact_forces` accumulates each node's contact
+row of the augmented system, eps l_s |g_a| (|g|_1 + |g|_sigma) with |g|_sigma the part of g on
+fingertip nodes (the hats sum to 1 at a dof: one level only), and the step kernel grows the
+fine masses to mass_safety / 4 c_i and mode j's to mass_safety / 4 sum_i |Phi_ij| c_i as the
+contacts act.
 """
 
 from __future__ import annotations

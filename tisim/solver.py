@@ -150,7 +150,8 @@ class Relaxation:
                 dev.put_modes(modes.entry_start, 2 * modes.entry_node + modes.entry_comp, modes.entry_weight)
                 self.coarse = CoarseMassBound(model, modes)
                 self.n_modes = modes.n_modes
-                self.mode_sum = float(np.abs(self.coarse.phi).sum(axis=1).max())  # S: largest sum_k |Phi_lk|
+                # the contact rows (`contact_forces`) take sum_j |Phi_lj| <= 1 at every dof: one level of hats
+                assert np.abs(self.coarse.phi).sum(axis=1).max() <= 1.0 + 1e-9
 
     # -- masses
     def update_masses(self) -> None:
@@ -175,8 +176,7 @@ class Relaxation:
         dev.put("node_inv_mass", self.free / mass[:, None])
         # the contact penalty's share joins a node's mass in the step kernel, as far as the node feels it
         dev.put("node_contact_mass", np.zeros(self.model.n_nodes))
-        # with modes, a contact row also couples through them: (1 + S) its own (`_mode_residuals`)
-        dev.set_params(CONTACT_MASS=self.spec.mass_safety / 4.0 * (1.0 + (self.mode_sum if n_modes else 0.0)))
+        dev.set_params(CONTACT_MASS=self.spec.mass_safety / 4.0)
 
     def reset_motion(self) -> None:
         """Start an increment from rest; the friction state of the previous one is committed."""

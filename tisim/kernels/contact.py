@@ -28,7 +28,11 @@ commits f_t after each converged increment.
 
 Relaxation masses: every active contact adds the absolute row sums of its stiffness
 (eps l_s g g^T, g = [n, -(1 - w) n, -w n], doubled with friction) to `node_contact_k`
-of its nodes, from which `step._update` grows the fictitious masses where needed.
+of its nodes, from which `step._update` grows the fictitious masses where needed. With
+coarse modes (`modal`, on the fingertip's nodes) a row of the augmented system also
+couples through them: node a's row is eps l_s |g_a| (|g|_1 + |g|_sigma), |g|_sigma the
+part of |g|_1 on fingertip nodes (sum_j |g^T Phi_j| <= |g|_sigma, the hats summing to 1
+at a dof), and the same sums bound a mode's row (`step._mode_residuals`).
 
 Candidate master segments come from a brute-force nearest-segment search every
 `search_interval` steps (bodies move little per relaxation step).
@@ -216,6 +220,12 @@ def _row_factor(nrm):
 
 
 @ti.func
+def _sigma(node, n_finger, modal):
+    """sum_j |Phi_j| at the node's dofs: 1 on fingertip nodes with coarse modes on, else 0."""
+    return 1.0 if modal != 0 and node < n_finger else 0.0
+
+
+@ti.func
 def _record(diag: ti.template(), depth, energy, fn, node, kind):
     if depth > diag[D_PENETRATION]:  # the slave loop is serialised: no race
         diag[D_PENETRATION] = depth
@@ -258,6 +268,7 @@ def contact_forces(
     delta,
     segment_normals,
     n_finger,
+    modal,
     diag: ti.template(),
 ):
     k_tangent = 2.0 if mu > 0.0 else 1.0  # friction adds a tangential spring of the same stiffness
@@ -269,6 +280,7 @@ def contact_forces(
         k = penalty * slave_length[p]
         off = slave_offset[p]
         flags = slave_flags[p]
+        sigma_n = _sigma(n, n_finger, modal)
 
         ft = 0.0
         if flags & FLAG_PLATE:
@@ -279,7 +291,7 @@ def contact_forces(
                 _apply(node_r, n, ti.Vector([ft, fn]), n_finger, diag)
                 diag[D_PLATE_FY] += fn
                 _record(diag, -g, en, fn, n, KIND_PLATE)
-                node_contact_k[n] += k * k_tangent
+                node_contact_k[n] += k * k_tangent * (1.0 + sigma_n)
         if ft == 0.0:
             slave_friction[p, KIND_PLATE] = 0.0
 
@@ -291,7 +303,7 @@ def contact_forces(
                 ft = _friction(slave_slip, slave_friction, slave_friction_start, p, KIND_WALL, k, v[1] * dt, mu, fn)
                 _apply(node_r, n, ti.Vector([fn, ft]), n_finger, diag)
                 _record(diag, -g, en, fn, n, KIND_WALL)
-                node_contact_k[n] += k * k_tangent
+                node_contact_k[n] += k * k_tangent * (1.0 + sigma_n)
         if ft == 0.0:
             slave_friction[p, KIND_WALL] = 0.0
 
@@ -311,7 +323,7 @@ def contact_forces(
                 _apply(node_r, n, f, n_finger, diag)
                 diag[D_PROBE_FY] += f[1]
                 _record(diag, -g, en, fn, n, KIND_PROBE)
-                node_contact_k[n] += k * k_tangent * _row_factor(nrm)
+                node_contact_k[n] += k * k_tangent * _row_factor(nrm) * (1.0 + sigma_n)
         if ft == 0.0:
             slave_friction[p, KIND_PROBE] = 0.0
 
@@ -349,6 +361,9 @@ def contact_forces(
                     _record(diag, -g, en, fn, n, kind)
                     # rows of k g g^T, g = [n, -(1 - w) n, -w n] (and the same for the tangent with friction)
                     spread = 1.0 + ti.abs(1.0 - w) + ti.abs(w)
+                    spread += (
+                        sigma_n + _sigma(a, n_finger, modal) * ti.abs(1.0 - w) + _sigma(b, n_finger, modal) * ti.abs(w)
+                    )
                     kr = k * k_tangent * _row_factor(nrm) * spread
                     node_contact_k[n] += kr
                     node_contact_k[a] += ti.abs(1.0 - w) * kr

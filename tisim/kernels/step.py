@@ -282,6 +282,7 @@ def _forces(
         fparams[F_CONTACT_SMOOTH],
         iparams[I_SEGMENT_NORMALS],
         iparams[I_FINGER_NODES],
+        iparams[I_MODES],
         diag,
     )
 
@@ -299,8 +300,8 @@ def _mode_residuals(
 ):
     """Each coarse mode's residual Phi_j . r into MODE_G, and its mass grown, as the fine masses
     are, to its share of the contact stiffness: the Gershgorin row of Phi_j^T K_c [I Phi] is at
-    most (1 + S) sum_i |Phi_ij| c_i, c_i the contact rows of node i and S the modes' largest sum
-    sum_k |Phi_lk| at a dof (`contact_mass` holds mass_safety / 4 (1 + S))."""
+    most sum_i |Phi_ij| c_i, with c_i the contact rows of node i in the augmented system that
+    `contact_forces` accumulates (`contact_mass` holds mass_safety / 4)."""
     for j in range(n_mode):
         g = 0.0
         c = 0.0
