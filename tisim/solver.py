@@ -156,8 +156,10 @@ class Relaxation:
     # -- masses
     def update_masses(self) -> None:
         """Set fictitious nodal masses from the Gershgorin bound of the current tangent stiffness
-        (m_i = mass_safety * k_i / 4), so that the unit pseudo-time step stays stable; the contact
-        penalty's share is added by the step kernel at the nodes in contact, as the contacts act."""
+        (m_i = mass_safety * k_i / 4), so that the unit pseudo-time step stays stable; with coarse
+        modes the rows are those of the augmented system (`tisim.coarse`) and the modes get their
+        masses too. The contact penalty's share is added by the step kernel at the nodes (and
+        modes) in contact, as the contacts act."""
         dev = self.dev
         evaluate(dev)  # current areas, pressures and contact candidates
         dev.call(K.stiffness_bound)
