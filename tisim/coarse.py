@@ -40,13 +40,11 @@ MIN_MODE_NODES = 4  # a hat over fewer free nodes is no coarser than the fine do
 
 @dataclass(frozen=True)
 class CoarseModes:
-    """Coarse modes as CSR entries: mode j moves dof (entry_node[k], entry_comp[k]) by
-    entry_weight[k] for k in [entry_start[j], entry_start[j + 1]); spacing H in m."""
+    """Coarse modes as CSR entries: mode j moves dof entry_dof[k] (2 node + component) by
+    entry_weight[k] for k in [entry_start[j], entry_start[j + 1])."""
 
-    spacing: float
     entry_start: np.ndarray  # (n_modes + 1,) int
-    entry_node: np.ndarray  # (n_entries,) int
-    entry_comp: np.ndarray  # (n_entries,) int: 0 x, 1 y
+    entry_dof: np.ndarray  # (n_entries,) int: 2 node + component (0 x, 1 y)
     entry_weight: np.ndarray  # (n_entries,) dimensionless hat value
 
     @property
@@ -54,10 +52,10 @@ class CoarseModes:
         return len(self.entry_start) - 1
 
     def matrix(self, n_nodes: int) -> np.ndarray:
-        """Phi as a dense (2 n_nodes, n_modes) array, dof 2 node + comp."""
+        """Phi as a dense (2 n_nodes, n_modes) array."""
         phi = np.zeros((2 * n_nodes, self.n_modes))
         mode = np.repeat(np.arange(self.n_modes), np.diff(self.entry_start))
-        phi[2 * self.entry_node + self.entry_comp, mode] = self.entry_weight
+        phi[self.entry_dof, mode] = self.entry_weight
         return phi
 
 
@@ -69,7 +67,7 @@ def hat_modes(model: Model, spacing: float) -> CoarseModes:
     origin = X.min(axis=0)
     cells = np.floor((X - origin) / spacing).astype(np.int64)
     n_grid = cells.max(axis=0) + 2
-    starts, nodes, comps, weights = [0], [], [], []
+    starts, dofs, weights = [0], [], []
     for gx in range(n_grid[0]):
         for gy in range(n_grid[1]):
             d = np.abs(X - (origin + spacing * np.array([gx, gy]))) / spacing
@@ -78,14 +76,11 @@ def hat_modes(model: Model, spacing: float) -> CoarseModes:
                 idx = np.flatnonzero((w > 0.0) & ~model.node_fixed[:n, comp])
                 if len(idx) < MIN_MODE_NODES:
                     continue
-                nodes.append(idx)
-                comps.append(np.full(len(idx), comp))
+                dofs.append(2 * idx + comp)
                 weights.append(w[idx])
                 starts.append(starts[-1] + len(idx))
-    cat = (lambda a, dt: np.concatenate(a).astype(dt)) if nodes else (lambda a, dt: np.zeros(0, dt))
-    return CoarseModes(
-        spacing, np.array(starts, np.int64), cat(nodes, np.int64), cat(comps, np.int64), cat(weights, float)
-    )
+    cat = (lambda a, dt: np.concatenate(a).astype(dt)) if dofs else (lambda a, dt: np.zeros(0, dt))
+    return CoarseModes(np.array(starts, np.int64), cat(dofs, np.int64), cat(weights, float))
 
 
 class CoarseMassBound:
@@ -96,6 +91,7 @@ class CoarseMassBound:
 
     def __init__(self, model: Model, modes: CoarseModes):
         self.n_nodes = model.n_nodes
+        self.n_modes = modes.n_modes
         self.phi = modes.matrix(model.n_nodes)
         dofs = (2 * model.elem_nodes[:, :, None] + np.arange(2)).reshape(-1, 8)  # K_e index 2a + i
         self.elem_dofs = dofs

@@ -147,9 +147,8 @@ class Relaxation:
         if spec.coarse_spacing > 0.0 and model.n_finger_nodes > 0:
             modes = hat_modes(model, spec.coarse_spacing)
             if modes.n_modes:
-                dev.put_modes(modes.entry_start, 2 * modes.entry_node + modes.entry_comp, modes.entry_weight)
+                dev.put_modes(modes.entry_start, modes.entry_dof, modes.entry_weight)
                 self.coarse = CoarseMassBound(model, modes)
-                self.n_modes = modes.n_modes
                 # the contact rows (`contact_forces`) take sum_j |Phi_lj| <= 1 at every dof: one level of hats
                 assert np.abs(self.coarse.phi).sum(axis=1).max() <= 1.0 + 1e-9
 
@@ -168,10 +167,10 @@ class Relaxation:
         if self.coarse is not None and dev.iparams[K.I_ELEMS] > 0:  # (no modes while the solids are off)
             node_extra, mode_row = self.coarse.rows(dev.get("elem_tangent"))
             k = k + node_extra
-            state = np.zeros((self.n_modes, K.N_MODE_STATE))  # at rest, no contact share yet
+            state = np.zeros((self.coarse.n_modes, K.N_MODE_STATE))  # at rest, no contact share yet
             state[:, K.MODE_INV_MASS] = np.where(mode_row > 0.0, 4.0 / (self.spec.mass_safety * mode_row), 0.0)
             dev.put("mode_state", state)
-            n_modes = self.n_modes
+            n_modes = self.coarse.n_modes
         dev.set_params(MODES=n_modes)
         k = np.where(k > 0.0, k, max(float(k.max(initial=0.0)), 1.0))
         mass = self.spec.mass_safety * k / 4.0
