@@ -19,6 +19,7 @@ import json
 import multiprocessing
 import os
 import re
+import threading
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -178,6 +179,7 @@ def run_cases(
     resume: bool = True,
     scheduler: str | None = None,
     force: bool = False,
+    workers: "Workers | None" = None,
 ) -> list[CaseResult]:
     """Validate every case (SceneError before anything runs), then run them in `jobs`
     worker processes (default: the number of cores), or with `scheduler` (a Dask
@@ -187,10 +189,11 @@ def run_cases(
     file system). With `resume`, a case whose folder already holds a complete run of the
     same scene is read back instead of rerun (interrupted sweeps continue where they
     stopped); a folder holding a complete run of anything else raises SceneError unless
-    `force`."""
+    `force`. `workers`: a `Workers` pool to run on instead of a pool of this call's own
+    (its size then sets the threads per case, as other calls may share it)."""
     outdir = Path(outdir)
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(cases))) if cases else 1
-    threads = 1 if scheduler else threads_per_case(jobs)
+    threads = 1 if scheduler else threads_per_case(workers.jobs if workers is not None else jobs)
     plans = []
     for case in cases:
         assigns = case.assignments
@@ -226,20 +229,56 @@ def run_cases(
     if scheduler:
         _run_on_cluster(scheduler, args, first, finished)
         return results
-    ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx)
-    try:
-        futures = {pool.submit(_run_case, *a): i for i, a in args.items()}
-        for done, fut in enumerate(as_completed(futures), first):
-            finished(done, futures[fut], *fut.result())
-    except KeyboardInterrupt:
-        # stop now: the running cases leave folders without summary.json, which a rerun repeats
-        for proc in list(getattr(pool, "_processes", {}).values()):
-            proc.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    pool.shutdown()
+    if workers is not None:
+        _collect(workers, args, first, finished)
+    else:
+        with Workers(min(jobs, len(todo))) as own:
+            _collect(own, args, first, finished)
     return results
+
+
+class Workers:
+    """`jobs` spawned worker processes kept for several `run_cases` calls: each starts
+    Taichi and loads its kernels once (~3 s) instead of once per call. A context manager;
+    the processes start with the first case. Safe to share between threads (e.g. two
+    searches submitting at once); each case then gets cores // jobs Taichi threads."""
+
+    def __init__(self, jobs: int | None = None):
+        self.jobs = max(1, jobs or os.cpu_count() or 1)
+        self._pool: ProcessPoolExecutor | None = None
+        self._lock = threading.Lock()
+
+    def submit(self, *args):
+        """Queue one case (`_run_case` arguments); returns its future."""
+        with self._lock:
+            if self._pool is None:
+                ctx = multiprocessing.get_context("spawn")
+                self._pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=ctx)
+            return self._pool.submit(_run_case, *args)
+
+    def terminate(self) -> None:
+        """Stop now: running cases leave folders without summary.json, which a rerun repeats."""
+        if self._pool is not None:
+            for proc in list(getattr(self._pool, "_processes", {}).values()):
+                proc.terminate()
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
+
+    def __enter__(self) -> "Workers":
+        return self
+
+    def __exit__(self, kind, *exc) -> None:
+        if kind is not None and issubclass(kind, KeyboardInterrupt):
+            self.terminate()
+        elif self._pool is not None:
+            self._pool.shutdown(cancel_futures=kind is not None)  # an error: drop the queued cases
+            self._pool = None
+
+
+def _collect(workers: Workers, args: dict, first: int, finished) -> None:
+    futures = {workers.submit(*a): i for i, a in args.items()}
+    for done, fut in enumerate(as_completed(futures), first):
+        finished(done, futures[fut], *fut.result())
 
 
 def _run_on_cluster(address: str, args: dict, first: int, finished) -> None:
