@@ -186,3 +186,25 @@ def test_unoptimised_kernels_give_the_same_curve(single):
     assert ti.lang.impl.current_cfg().advanced_optimization is True
     assert fast.converged, fast.failure
     np.testing.assert_allclose(fast.force[1:], single.force[1:], rtol=2e-3)
+
+
+def test_frictionless_end_state_does_not_depend_on_the_increments():
+    """What lets the stiffness search (`minimize_stiffness(increments=...)`) take fewer, larger
+    increments: without friction the materials and the gas are path independent, so 2 and 6
+    increments to 3 mm end in the same state to the relaxation tolerance (measured: force
+    1.9e-4 apart, displacements 3.3e-7 m of 2.9e-3 m), here at dp0 = 0, the slowest case.
+    With friction 0.3 the end state follows the path (measured: 2.5e-3 and 1.7e-5 m), which is
+    why the search refuses `increments` there."""
+    base = ("symmetry=half", "gas.initial_pressure_ratio=0")
+    end = {}
+    for n in (6, 2):
+        for mu in (0.0, 0.3):
+            r = run("single_bubble", *base, f"loading.increments={n}", f"contact.friction={mu}")
+            assert r.converged, r.failure
+            end[n, mu] = (r.summary["force_at_max_displacement_N_per_m"], r.frames_u[-1])
+    gap = {}
+    for mu in (0.0, 0.3):
+        (f6, u6), (f2, u2) = end[6, mu], end[2, mu]
+        gap[mu] = (abs(f2 / f6 - 1), float(np.abs(u2 - u6).max()))
+    assert gap[0.0][0] <= 1e-3 and gap[0.0][1] <= 2e-6
+    assert gap[0.3][1] >= 10 * gap[0.0][1]  # friction: the test would see a path dependence

@@ -12,7 +12,7 @@ import pytest
 from tisim import optimize as opt
 from tisim.curves import displacement_at_force, secant_stiffness, tangent_stiffness_at_force
 from tisim.scene import SceneError
-from tisim.sweep import CaseResult, grid_cases, parse_param
+from tisim.sweep import Case, CaseResult, grid_cases, parse_param
 
 from conftest import SCENES
 
@@ -47,10 +47,11 @@ class FakeRuns:
     """Stands in for run_cases: each 'run' has the secant stiffness k(x) (F = k d)."""
 
     def __init__(self, k):
-        self.k, self.calls = k, []
+        self.k, self.calls, self.overrides = k, [], []
 
-    def __call__(self, cases, outdir, jobs=None, progress=None, force=False):
+    def __call__(self, cases, outdir, jobs=None, progress=None, force=False, workers=None):
         self.calls.append([float(c.params[0][1]) for c in cases])
+        self.overrides += [c.overrides for c in cases]
         out = []
         for c in cases:
             x = float(c.params[0][1])
@@ -95,9 +96,42 @@ def test_search_rejects_a_bad_range_and_a_tangent_without_force(tmp_path):
         opt.minimize_stiffness("s.yaml", "k", 0.0, 0.8, tmp_path, kind="tangent")
 
 
+def test_search_runs_take_the_given_increments_and_the_known_runs_stay(monkeypatch, tmp_path):
+    runs = FakeRuns(lambda x: 3e4 * (1.0 + (x - 0.2) ** 2))
+    monkeypatch.setattr(opt, "run_cases", runs)
+    known = FakeRuns(lambda x: 3e4 * (1.0 + (x - 0.2) ** 2))
+    seeds = [0.0, 0.35, 0.7]
+    seeded = known([Case(f"k{x}", "s.yaml", (("k", repr(x)),)) for x in seeds], tmp_path / "known")
+    r = opt.minimize_stiffness(
+        str(SCENES / "single_bubble.yaml"),
+        "gas.initial_pressure_ratio",
+        0.0,
+        0.7,
+        tmp_path,
+        tol=0.01,
+        overrides=("symmetry=half",),
+        known=list(zip(seeds, seeded)),
+        increments=3,
+    )
+    assert r.converged and abs(r.best.x - 0.2) <= 0.01
+    assert runs.overrides and all(o == ("symmetry=half", "loading.increments=3") for o in runs.overrides)
+    assert sorted(e.x for e in r.evaluations if e.round == 0) == seeds  # the seeds are used, not rerun
+    assert not set(seeds) & {x for call in runs.calls for x in call}
+
+
+def test_search_increments_are_refused_where_the_end_state_depends_on_the_path(tmp_path):
+    scene, key = str(SCENES / "single_bubble.yaml"), "gas.initial_pressure_ratio"
+    with pytest.raises(SceneError, match="contact.friction is 0.3: expected 0"):
+        opt.minimize_stiffness(scene, key, 0.0, 0.8, tmp_path, overrides=("contact.friction=0.3",), increments=3)
+    with pytest.raises(SceneError, match="only with --stiffness secant"):
+        opt.minimize_stiffness(scene, key, 0.0, 0.8, tmp_path, kind="tangent", at_force=50.0, increments=3)
+    with pytest.raises(SceneError, match="expected a whole number >= 1"):
+        opt.minimize_stiffness(scene, key, 0.0, 0.8, tmp_path, increments=0)
+
+
 def test_search_where_no_run_converges_says_so(monkeypatch, tmp_path):
     class Failing(FakeRuns):
-        def __call__(self, cases, outdir, jobs=None, progress=None, force=False):
+        def __call__(self, cases, outdir, jobs=None, progress=None, force=False, workers=None):
             out = super().__call__(cases, outdir, jobs, progress)
             for r in out:
                 r.summary["converged"] = False
@@ -115,7 +149,7 @@ def test_search_narrows_past_a_failed_run(monkeypatch, tmp_path):
     failed value and the best one and still converges to the tolerance."""
 
     class FailingNear(FakeRuns):
-        def __call__(self, cases, outdir, jobs=None, progress=None, force=False):
+        def __call__(self, cases, outdir, jobs=None, progress=None, force=False, workers=None):
             out = super().__call__(cases, outdir, jobs, progress)
             for r in out:
                 r.summary["converged"] = not (0.04 < float(r.case.params[0][1]) < 0.05)

@@ -97,6 +97,14 @@ def _parser() -> argparse.ArgumentParser:
     )
     op.add_argument("--at-force", type=float, default=None, metavar="F", help="force for the tangent stiffness [N/m]")
     op.add_argument("--points", type=int, default=5, help="initial grid points (default %(default)s)")
+    op.add_argument(
+        "--increments",
+        type=int,
+        default=None,
+        metavar="N",
+        help="loading increments of the search's runs (default: the scene's); secant stiffness and "
+        "frictionless contact only, where the state at d_max does not depend on the path",
+    )
     _common(op)
 
     rp = sub.add_parser(
@@ -260,6 +268,7 @@ def _optimize(args) -> int:
         kind=args.stiffness,
         at_force=args.at_force,
         points=args.points,
+        increments=args.increments,
         jobs=args.jobs,
         overrides=args.overrides,
         progress=case_reporter(_say(args)),

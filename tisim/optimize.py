@@ -169,30 +169,61 @@ def minimize_stiffness(
     known: list[tuple[float, CaseResult]] = (),
     progress=None,
     force: bool = False,
+    increments: int | None = None,
+    workers=None,
 ) -> OptimizeResult:
     """Bracketing search (module docstring). The first round runs `initial` (default:
     `points` equally spaced values over [lo, hi]); `known` are (value, CaseResult) pairs
     already run with the same scene and overrides, which replace that round. Each
-    run's folder is written under `outdir/cases`."""
+    run's folder is written under `outdir/cases`; `workers`: a `sweep.Workers` pool to
+    run them on.
+
+    `increments`: loading increments of the search's own runs (default: the scene's). The
+    secant stiffness needs only the state at d_max, which for frictionless contact and
+    hyperelastic materials does not depend on the load path: fewer, larger increments
+    reach it in fewer relaxation steps (the step count per increment hardly grows with
+    its size). Their curves then have only that many points; with friction the end state
+    depends on the path, so `increments` is refused there, as it is for the tangent
+    stiffness, which interpolates the curve."""
     if not hi > lo:
         raise SceneError(f"--range: {lo:g},{hi:g}: expected lo < hi")
     if not tol > 0:
         raise SceneError(f"--tol: {tol:g}: expected a positive tolerance")
     if kind == "tangent" and at_force is None:
         raise SceneError("--stiffness tangent: needs --at-force F (N/m)")
+    if increments is not None:
+        _check_path_free(scene, overrides, kind, increments)
+        overrides = tuple(overrides) + (f"loading.increments={increments}",)
     outdir = Path(outdir)
     res = OptimizeResult(param, lo, hi, tol, kind, at_force)
     for x, c in known:
         res.evaluations.append(Evaluation(float(x), case_stiffness(c, kind, at_force), c, 0))
     if not res.evaluations:
         first = list(np.linspace(lo, hi, max(points, 3))) if initial is None else list(initial)
-        _evaluate(res, first, scene, overrides, outdir, jobs, 0, progress, force)
+        _evaluate(res, first, scene, overrides, outdir, jobs, 0, progress, force, workers)
     while not _settled(res) and res.rounds < MAX_ROUNDS:
-        if not _evaluate(res, _next_points(res), scene, overrides, outdir, jobs, res.rounds + 1, progress, force):
+        xs = _next_points(res)
+        if not _evaluate(res, xs, scene, overrides, outdir, jobs, res.rounds + 1, progress, force, workers):
             break  # every next point already ran (and failed): the search cannot narrow further
         res.rounds += 1
     write_outputs(res, outdir)
     return res
+
+
+def _check_path_free(scene, overrides, kind: str, increments: int) -> None:
+    """`increments` may only change how the search's runs reach d_max, not what they find there."""
+    from .scene import load_scene
+
+    if not (isinstance(increments, int) and increments >= 1):
+        raise SceneError(f"--increments: {increments}: expected a whole number >= 1")
+    if kind != "secant":
+        raise SceneError("--increments: only with --stiffness secant (the tangent stiffness interpolates the curve)")
+    friction = load_scene(scene, list(overrides)).contact.friction
+    if friction != 0.0:
+        raise SceneError(
+            f"--increments: contact.friction is {friction:g}: expected 0 (with friction the state at d_max "
+            "depends on the load path)"
+        )
 
 
 def _settled(res: OptimizeResult) -> bool:
@@ -213,7 +244,7 @@ def _next_points(res: OptimizeResult) -> list[float]:
     return [(a + b) / 2, (b + c) / 2]
 
 
-def _evaluate(res, xs, scene, overrides, outdir, jobs, rnd, progress, force=False) -> int:
+def _evaluate(res, xs, scene, overrides, outdir, jobs, rnd, progress, force=False, workers=None) -> int:
     """Run the values not yet run; returns how many were new."""
     seen = {round(e.x, 12) for e in res.evaluations}
     xs = [float(x) for x in xs if round(float(x), 12) not in seen]
@@ -227,7 +258,7 @@ def _evaluate(res, xs, scene, overrides, outdir, jobs, rnd, progress, force=Fals
         )
         for i, x in enumerate(xs)
     ]
-    for x, c in zip(xs, run_cases(cases, outdir / "cases", jobs, progress, force=force)):
+    for x, c in zip(xs, run_cases(cases, outdir / "cases", jobs, progress, force=force, workers=workers)):
         res.evaluations.append(Evaluation(x, case_stiffness(c, res.kind, res.at_force), c, rnd))
     res.evaluations.sort(key=lambda e: e.x)
     return len(xs)
