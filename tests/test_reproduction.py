@@ -202,3 +202,53 @@ def test_cli_sweep_matches_the_reproduction_curves_exactly(quick, tmp_path):
         ours = curve(data, "single", float(r["gas.initial_pressure_ratio"]))["force_at_3mm_N_per_m"]
         assert float(r["force_at_max_displacement_N_per_m"]) == pytest.approx(ours, rel=1e-9)
     assert (tmp_path / "sw" / "force_displacement.png").is_file() and (tmp_path / "sw" / "stiffness.png").is_file()
+
+
+def test_reference_states_rerun_a_search_minimum_and_a_short_curve_at_the_curves_increments(monkeypatch, tmp_path):
+    """Plumbing of step 3 without simulations: the curve at dp0 = 0 stops below the reference
+    force (rerun further), the best value comes from a search run with 3 increments (rerun
+    to 3 mm at the curves' 0.2 mm increments), the study's minimum needs nothing."""
+    import tisim.reproduce as rp
+    from tisim.optimize import Evaluation, OptimizeResult
+    from tisim.sweep import Case, CaseResult
+
+    def result(name, d_max, n, f_end):
+        d = np.linspace(0.0, d_max, n + 1)
+        hist = {"displacement_m": d, "force_N_per_m": f_end * d / d_max}
+        return CaseResult(Case(name, "s.yaml", ()), tmp_path / name, {"converged": True}, hist)
+
+    reruns = []
+
+    def fake_run_cases(cases, outdir, jobs=None, progress=None, force=False, workers=None):
+        reruns.extend(cases)
+        out = []
+        for c in cases:
+            over = dict(a.split("=", 1) for a in c.overrides)
+            out.append(result(c.name, float(over["loading.max_displacement"]), int(over["loading.increments"]), 150.0))
+        return out
+
+    class FakeFields:
+        def at_force(self, force):
+            return 1e-3, np.zeros((3, 2)), np.ones(2)
+
+    monkeypatch.setattr(rp, "run_cases", fake_run_cases)
+    monkeypatch.setattr(rp, "load_fields", lambda outdir: FakeFields())
+    s = rp.SETUPS[0]  # single: study minimum 0.3
+    family = [result(f"single_dp0={p:g}", 3e-3, 15, 84.0 if p == 0.0 else 110.0) for p in s.pressures]
+    opt = OptimizeResult("gas.initial_pressure_ratio", 0.0, 0.7, 0.01, "secant", None)
+    opt.evaluations = [Evaluation(p, 3e4 + p, c, 0) for p, c in zip(s.pressures, family)]
+    opt.evaluations.append(Evaluation(0.05, 2e4, result("search", 3e-3, 3, 106.0), 2))
+    opt.evaluations.sort(key=lambda e: e.x)
+    res = rp.RESOLUTIONS["full"]
+    states = rp._reference_states(s, opt, family, tmp_path, ROOT / "scenes", res, 2, None, print, None, False)
+
+    # reach 3 mm * 104 / 84 * 1.15 = 4.27 mm -> 22 increments of 0.2 mm
+    assert [c.name for c in reruns] == ["single_dp0=0_to_4.4mm", "single_dp0=0.05_to_3mm"]
+    assert [dict(a.split("=", 1) for a in c.overrides)["loading.increments"] for c in reruns] == ["22", "15"]
+    assert all(c.overrides[: len(res.overrides)] == res.overrides for c in reruns)
+    got = {(st.pressure, st.role): (st.rerun, st.source.case.name) for st in states}
+    assert got == {
+        (0.0, "zero"): (True, "single_dp0=0_to_4.4mm"),
+        (0.3, "study minimum"): (False, "single_dp0=0.3"),
+        (0.05, "our minimum"): (True, "single_dp0=0.05_to_3mm"),
+    }

@@ -5,11 +5,13 @@
 1. runs both configurations (scenes/single_bubble.yaml, scenes/double_bubble.yaml)
    at the study's initial pressures to its 3 mm displacement;
 2. finds each one's minimum-stiffness pressure with the bracketing search of
-   `tisim.optimize`, seeded with those curves;
+   `tisim.optimize`, seeded with those curves; the search's own runs take 3 load
+   increments (the secant stiffness needs only the frictionless end state, which
+   does not depend on the path: `minimize_stiffness`);
 3. evaluates the fields at exactly the reference force F = 104 N/m (linear in the
    load between the two converged increments that bracket it; a curve that stops
-   below it is rerun further with the same increment size) for dp0 = 0, the
-   study's minimum-stiffness pressure and ours;
+   below it, or a search run, is rerun with the curves' increment size) for
+   dp0 = 0, the study's minimum-stiffness pressure and ours;
 4. writes the figures, `reproduction.json` (every number) and `report.md` (one
    row per claim of the study, with its value, ours and a verdict).
 
@@ -23,6 +25,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,7 +37,7 @@ from .mesh.fingertip import INNER_SKIN, LAYER_NAMES, OUTER_SKIN, SOFT_TISSUE
 from .optimize import minimize_stiffness
 from .result import Fields, atomic_write_text, load_fields
 from .scene import SceneError
-from .sweep import Case, CaseResult, case_reporter, run_cases
+from .sweep import Case, CaseResult, Workers, case_reporter, run_cases
 
 
 class ReproductionError(RuntimeError):
@@ -64,11 +67,12 @@ class Resolution:
     name: str
     overrides: tuple
     tol: float  # minimum-stiffness pressure tolerance (in dp0 / p_at)
+    search_increments: int  # loading increments of the search's own runs (see `minimize_stiffness`)
 
 
 RESOLUTIONS = {
-    "full": Resolution("full", ("symmetry=half",), 0.01),
-    "quick": Resolution("quick", ("symmetry=half", "mesh.element_size=0.8e-3", "loading.increments=6"), 0.025),
+    "full": Resolution("full", ("symmetry=half",), 0.01, 3),
+    "quick": Resolution("quick", ("symmetry=half", "mesh.element_size=0.8e-3", "loading.increments=6"), 0.025, 3),
 }
 
 
@@ -92,47 +96,43 @@ def find_scene_dir(scene_dir=None) -> Path:
 def reproduce(
     outdir, quick: bool = False, jobs: int | None = None, scene_dir=None, progress=None, tick=None, force=False
 ) -> dict:
-    """Run the whole reproduction into `outdir`; returns the reproduction.json content."""
+    """Run the whole reproduction into `outdir`; returns the reproduction.json content.
+    Every run goes to one pool of `jobs` worker processes (Taichi starts once per worker);
+    after the curves, the two configurations' searches and reruns go on side by side."""
     t0 = time.perf_counter()
     res = RESOLUTIONS["quick" if quick else "full"]
     out = Path(outdir)
     sdir = find_scene_dir(scene_dir)
     say = progress or (lambda msg: None)
+    report = case_reporter(say, tick)
 
-    # 1. the study's pressure families
-    cases = [
-        Case(f"{s.name}_dp0={p:g}", str(sdir / s.scene_file), ((PRESSURE_KEY, repr(p)),), res.overrides)
-        for s in SETUPS
-        for p in s.pressures
-    ]
-    say(f"curves: {len(cases)} runs")
-    curves = run_cases(cases, out / "curves", jobs, case_reporter(say, tick), force=force)
-    _require_converged(curves)
-    family = {s.name: [c for c in curves if c.case.name.startswith(s.name + "_")] for s in SETUPS}
+    with Workers(jobs) as workers:
+        # 1. the study's pressure families
+        cases = [
+            Case(f"{s.name}_dp0={p:g}", str(sdir / s.scene_file), ((PRESSURE_KEY, repr(p)),), res.overrides)
+            for s in SETUPS
+            for p in s.pressures
+        ]
+        say(f"curves: {len(cases)} runs")
+        curves = run_cases(cases, out / "curves", jobs, report, force=force, workers=workers)
+        _require_converged(curves)
+        family = {s.name: [c for c in curves if c.case.name.startswith(s.name + "_")] for s in SETUPS}
 
-    # 2. minimum-stiffness pressure of each configuration
-    optimum = {}
-    for s in SETUPS:
-        say(f"optimize {s.name}: search over dp0/p_at in [0, {max(s.pressures):g}]")
-        optimum[s.name] = minimize_stiffness(
-            str(sdir / s.scene_file),
-            PRESSURE_KEY,
-            0.0,
-            max(s.pressures),
-            out / f"optimize_{s.name}",
-            tol=res.tol,
-            jobs=jobs,
-            overrides=res.overrides,
-            known=list(zip(s.pressures, family[s.name])),
-            progress=case_reporter(say, tick),
-            force=force,
-        )
-        say("  " + optimum[s.name].describe())
-        if not optimum[s.name].found:
-            raise ReproductionError(f"{s.name}: {optimum[s.name].describe()}")
-
-    # 3. fields at the reference force
-    states = _reference_states(out, sdir, res, optimum, jobs, say, tick, force)
+        # 2. + 3. per configuration: minimum-stiffness pressure, then the fields at the reference force
+        threads = ThreadPoolExecutor(len(SETUPS))
+        try:
+            futures = [
+                threads.submit(_configuration, s, family[s.name], res, sdir, out, jobs, workers, say, report, force)
+                for s in SETUPS
+            ]
+            found = [f.result() for f in futures]
+        except BaseException:
+            workers.terminate()  # the other configuration's runs stop too
+            raise
+        finally:
+            threads.shutdown()
+    optimum = {s.name: opt for s, (opt, _) in zip(SETUPS, found)}
+    states = [st for _, sts in found for st in sts]
 
     # 4. outputs
     data = _collect(res, family, optimum, states, time.perf_counter() - t0)
@@ -142,7 +142,7 @@ def reproduce(
     runs = (
         curves
         + [e.case for o in optimum.values() for e in o.evaluations if e.round > 0]
-        + [s.source for s in states if s.extended]
+        + [s.source for s in states if s.rerun]
     )
     data["runs"] = len(runs)
     data["runs_reused"] = sum(r.reused for r in runs)
@@ -152,6 +152,30 @@ def reproduce(
     atomic_write_text(out / "reproduction.json", json.dumps(data, indent=2) + "\n")
     atomic_write_text(out / "report.md", report_markdown(data))
     return data
+
+
+def _configuration(s: Setup, family, res, sdir, out, jobs, workers, say, report, force):
+    """One configuration after its curves: (OptimizeResult, [ReferenceState])."""
+    say(f"optimize {s.name}: search over dp0/p_at in [0, {max(s.pressures):g}]")
+    opt = minimize_stiffness(
+        str(sdir / s.scene_file),
+        PRESSURE_KEY,
+        0.0,
+        max(s.pressures),
+        out / f"optimize_{s.name}",
+        tol=res.tol,
+        jobs=jobs,
+        overrides=res.overrides,
+        known=list(zip(s.pressures, family)),
+        progress=report,
+        force=force,
+        increments=res.search_increments,
+        workers=workers,
+    )
+    say(f"  {s.name}: " + opt.describe())
+    if not opt.found:
+        raise ReproductionError(f"{s.name}: {opt.describe()}")
+    return opt, _reference_states(s, opt, family, out, sdir, res, jobs, workers, say, report, force)
 
 
 @dataclass
@@ -166,7 +190,7 @@ class ReferenceState:
     d_ref: float  # m: bone displacement at the reference force
     u: np.ndarray  # (N, 2) m
     J: np.ndarray  # (E,)
-    extended: bool  # True: rerun beyond d_max to reach the force
+    rerun: bool  # True: the fields come from a rerun (beyond d_max to reach the force, or of a search run)
 
 
 def _require_converged(cases) -> None:
@@ -177,48 +201,49 @@ def _require_converged(cases) -> None:
         )
 
 
-def _reference_states(out, sdir, res, optimum, jobs, say, tick=None, force=False) -> list[ReferenceState]:
-    wanted = []  # (setup, pressure, role, CaseResult)
-    for s in SETUPS:
-        opt = optimum[s.name]
-        by_x = {round(e.x, 9): e.case for e in opt.evaluations}
-        roles: dict = {}
-        for p, role in ((0.0, "zero"), (s.study_min, "study minimum"), (opt.best.x, "our minimum")):
-            roles.setdefault(round(p, 9), []).append(role)
-        for p, rl in roles.items():
-            wanted.append((s, p, " / ".join(rl), by_x[p]))
-    # a curve that stops below the force is rerun further with the same increment size
-    reruns = []
-    for s, p, _, c in wanted:
-        if c.converged and c.force[-1] < REFERENCE_FORCE:
-            d_max, n = float(c.displacement[-1]), len(c.displacement) - 1
-            inc = d_max / n
-            reach = d_max * min(REFERENCE_FORCE / max(c.force[-1], 1e-9), 3.0) * 1.15
-            n_ext = int(math.ceil(reach / inc))
-            over = (f"loading.max_displacement={n_ext * inc!r}", f"loading.increments={n_ext}")
-            reruns.append(
-                Case(
-                    f"{s.name}_dp0={p:.6g}_to_{n_ext * inc * 1e3:.3g}mm",
-                    str(sdir / s.scene_file),
-                    ((PRESSURE_KEY, repr(p)),),
-                    res.overrides + over,
-                )
-            )
+def _reference_states(s, opt, family, out, sdir, res, jobs, workers, say, report, force) -> list[ReferenceState]:
+    """The states of configuration `s` at the reference force for dp0 = 0, the study's
+    minimum-stiffness pressure and ours. A curve that stops below the force is rerun
+    further, and a search run (fewer, larger increments) is rerun, both with the family
+    curves' increment size, so that every state is interpolated over the same load step."""
+    by_x = {round(e.x, 9): e for e in opt.evaluations}
+    roles: dict = {}
+    for p, role in ((0.0, "zero"), (s.study_min, "study minimum"), (opt.best.x, "our minimum")):
+        roles.setdefault(round(p, 9), []).append(role)
+    inc = float(family[0].displacement[-1]) / (len(family[0].displacement) - 1)
+    wanted, reruns = [], {}
+    for p, rl in roles.items():
+        e = by_x[p]
+        wanted.append((p, " / ".join(rl), e.case))
+        short = e.case.force[-1] < REFERENCE_FORCE
+        if not (short or e.round > 0):
+            continue
+        d_max = float(e.case.displacement[-1])
+        reach = d_max * min(REFERENCE_FORCE / max(e.case.force[-1], 1e-9), 3.0) * 1.15 if short else d_max
+        n_ext = int(math.ceil(reach / inc - 1e-9))
+        over = (f"loading.max_displacement={n_ext * inc!r}", f"loading.increments={n_ext}")
+        reruns[p] = Case(
+            f"{s.name}_dp0={p:.6g}_to_{n_ext * inc * 1e3:.3g}mm",
+            str(sdir / s.scene_file),
+            ((PRESSURE_KEY, repr(p)),),
+            res.overrides + over,
+        )
+    rerun = {}
     if reruns:
-        say(f"reference force: {len(reruns)} curves rerun beyond 3 mm to reach {REFERENCE_FORCE:g} N/m")
-    ext_runs = run_cases(reruns, out / "reference", jobs, case_reporter(say, tick), force=force) if reruns else []
-    _require_converged(ext_runs)
-    extended = {r.case.name.split("_to_")[0]: r for r in ext_runs}
+        say(f"reference force: {s.name}: {len(reruns)} curves rerun at the curves' increment size")
+        names = list(reruns)
+        done = run_cases([reruns[p] for p in names], out / "reference", jobs, report, force=force, workers=workers)
+        _require_converged(done)
+        rerun = dict(zip(names, done))
     states = []
-    for s, p, role, c in wanted:
-        ext = extended.get(f"{s.name}_dp0={p:.6g}")
-        src = ext if ext is not None else c
+    for p, role, c in wanted:
+        src = rerun.get(p, c)
         f = load_fields(src.outdir)
         try:
             d_ref, u, J = f.at_force(REFERENCE_FORCE)
         except ValueError as exc:
             raise RuntimeError(f"{s.name} dp0/p_at = {p:g}: {exc}") from None
-        states.append(ReferenceState(s.name, p, role, src, f, d_ref, u, J, ext is not None))
+        states.append(ReferenceState(s.name, p, role, src, f, d_ref, u, J, p in rerun))
     return states
 
 
@@ -335,7 +360,7 @@ def _collect(res, family, optimum, states, wall) -> dict:
                 "initial_pressure_ratio": st.pressure,
                 "role": st.role,
                 "displacement_at_reference_force_mm": st.d_ref * 1e3,
-                "extended_run": st.extended,
+                "rerun": st.rerun,
                 "case_dir": str(st.source.outdir),
                 "volumetric_strain_max": strain_maximum(st),
                 "volumetric_strain_interior_max": strain_maximum(st, BONE_ZONE),
@@ -633,7 +658,7 @@ def report_markdown(data) -> str:
             e = st[key]
             lines.append(
                 f"| {st['setup']} | {st['initial_pressure_ratio']:.3g} | {st['role']} | "
-                f"{st['displacement_at_reference_force_mm']:.3f}{' (extended run)' if st['extended_run'] else ''} | "
+                f"{st['displacement_at_reference_force_mm']:.3f}{' (rerun)' if st['rerun'] else ''} | "
                 f"{peak} | {e['value']:+.4f} | {e['layer']} | {e['depth_mm']:.2f} | {e['position_skin0_bone1']:.2f} | "
                 f"{e['distance_to_bone_mm']:.2f} |"
             )
