@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,7 +26,7 @@ import numpy as np
 from .curves import stiffness
 from .result import atomic_write_text, save_figure
 from .scene import SceneError
-from .sweep import Case, CaseResult, SceneSource, run_cases
+from .sweep import Case, CaseResult, SceneSource, Workers, run_cases
 
 MAX_ROUNDS = 12
 
@@ -175,8 +176,8 @@ def minimize_stiffness(
     """Bracketing search (module docstring). The first round runs `initial` (default:
     `points` equally spaced values over [lo, hi]); `known` are (value, CaseResult) pairs
     already run with the same scene and overrides, which replace that round. Each
-    run's folder is written under `outdir/cases`; `workers`: a `sweep.Workers` pool to
-    run them on.
+    run's folder is written under `outdir/cases`. The runs go to `workers` (a
+    `sweep.Workers` pool), else to one pool of `jobs` processes kept for the whole search.
 
     `increments`: loading increments of the search's own runs (default: the scene's). The
     secant stiffness needs only the state at d_max, which for frictionless contact and
@@ -198,14 +199,15 @@ def minimize_stiffness(
     res = OptimizeResult(param, lo, hi, tol, kind, at_force)
     for x, c in known:
         res.evaluations.append(Evaluation(float(x), case_stiffness(c, kind, at_force), c, 0))
-    if not res.evaluations:
-        first = list(np.linspace(lo, hi, max(points, 3))) if initial is None else list(initial)
-        _evaluate(res, first, scene, overrides, outdir, jobs, 0, progress, force, workers)
-    while not _settled(res) and res.rounds < MAX_ROUNDS:
-        xs = _next_points(res)
-        if not _evaluate(res, xs, scene, overrides, outdir, jobs, res.rounds + 1, progress, force, workers):
-            break  # every next point already ran (and failed): the search cannot narrow further
-        res.rounds += 1
+    with nullcontext(workers) if workers is not None else Workers(jobs) as pool:  # one pool for every round
+        if not res.evaluations:
+            first = list(np.linspace(lo, hi, max(points, 3))) if initial is None else list(initial)
+            _evaluate(res, first, scene, overrides, outdir, jobs, 0, progress, force, pool)
+        while not _settled(res) and res.rounds < MAX_ROUNDS:
+            xs = _next_points(res)
+            if not _evaluate(res, xs, scene, overrides, outdir, jobs, res.rounds + 1, progress, force, pool):
+                break  # every next point already ran (and failed): the search cannot narrow further
+            res.rounds += 1
     write_outputs(res, outdir)
     return res
 
