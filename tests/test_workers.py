@@ -3,6 +3,8 @@ processes serve every call, and the results are those of a pool of the call's ow
 
 from __future__ import annotations
 
+import pytest
+
 from tisim.sweep import Workers, grid_cases, run_cases
 
 from conftest import SCENES
@@ -26,3 +28,13 @@ def test_workers_serve_several_calls_with_the_same_processes_and_results(tmp_pat
         r.summary["force_at_max_displacement_N_per_m"] for r in fresh
     ]
     assert [r.summary["total_steps"] for r in shared] == [r.summary["total_steps"] for r in fresh]
+
+
+def test_stopped_workers_refuse_new_cases_instead_of_starting_a_new_pool():
+    """`tisim reproduce` stops both configurations when one fails: the other one's thread
+    must not get fresh processes on its next call."""
+    workers = Workers(1)
+    workers.terminate()
+    with pytest.raises(RuntimeError, match="the pool was stopped"):
+        workers.submit(None, [], "")
+    assert workers._pool is None

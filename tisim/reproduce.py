@@ -25,7 +25,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,7 +36,7 @@ from .curves import displacement_at_force, secant_stiffness
 from .mesh.fingertip import INNER_SKIN, LAYER_NAMES, OUTER_SKIN, SOFT_TISSUE
 from .optimize import minimize_stiffness
 from .result import Fields, atomic_write_text, load_fields
-from .scene import SceneError
+from .scene import SceneError, load_scene
 from .sweep import Case, CaseResult, Workers, case_reporter, run_cases
 
 
@@ -97,8 +97,8 @@ def reproduce(
     outdir, quick: bool = False, jobs: int | None = None, scene_dir=None, progress=None, tick=None, force=False
 ) -> dict:
     """Run the whole reproduction into `outdir`; returns the reproduction.json content.
-    Every run goes to one pool of `jobs` worker processes (Taichi starts once per worker);
-    after the curves, the two configurations' searches and reruns go on side by side."""
+    Every run goes to one pool of `jobs` worker processes (Taichi starts once per worker),
+    and the two configurations go on side by side."""
     t0 = time.perf_counter()
     res = RESOLUTIONS["quick" if quick else "full"]
     out = Path(outdir)
@@ -106,33 +106,31 @@ def reproduce(
     say = progress or (lambda msg: None)
     report = case_reporter(say, tick)
 
+    for s in SETUPS:  # every scene error before anything runs
+        for p in s.pressures:
+            load_scene(str(sdir / s.scene_file), list(res.overrides) + [f"{PRESSURE_KEY}={p!r}"])
+    # 1.-3. per configuration (its curves, its search, its reference states), both side by side:
+    # their runs share one pool of worker processes, which never waits for the other's stage
+    threads = ThreadPoolExecutor(len(SETUPS))
     with Workers(jobs) as workers:
-        # 1. the study's pressure families
-        cases = [
-            Case(f"{s.name}_dp0={p:g}", str(sdir / s.scene_file), ((PRESSURE_KEY, repr(p)),), res.overrides)
-            for s in SETUPS
-            for p in s.pressures
-        ]
-        say(f"curves: {len(cases)} runs")
-        curves = run_cases(cases, out / "curves", jobs, report, force=force, workers=workers)
-        _require_converged(curves)
-        family = {s.name: [c for c in curves if c.case.name.startswith(s.name + "_")] for s in SETUPS}
-
-        # 2. + 3. per configuration: minimum-stiffness pressure, then the fields at the reference force
-        threads = ThreadPoolExecutor(len(SETUPS))
         try:
             futures = [
-                threads.submit(_configuration, s, family[s.name], res, sdir, out, jobs, workers, say, report, force)
-                for s in SETUPS
+                threads.submit(_configuration, s, res, sdir, out, jobs, workers, say, report, force) for s in SETUPS
             ]
+            wait(futures, return_when=FIRST_EXCEPTION)  # an error in one configuration stops both
+            failed = [f.exception() for f in futures if f.done() and f.exception() is not None]
+            if failed:
+                raise failed[0]
             found = [f.result() for f in futures]
         except BaseException:
             workers.terminate()  # the other configuration's runs stop too
             raise
         finally:
             threads.shutdown()
-    optimum = {s.name: opt for s, (opt, _) in zip(SETUPS, found)}
-    states = [st for _, sts in found for st in sts]
+    family = {s.name: fam for s, (fam, _, _) in zip(SETUPS, found)}
+    optimum = {s.name: opt for s, (_, opt, _) in zip(SETUPS, found)}
+    states = [st for _, _, sts in found for st in sts]
+    curves = [c for s in SETUPS for c in family[s.name]]
 
     # 4. outputs
     data = _collect(res, family, optimum, states, time.perf_counter() - t0)
@@ -154,8 +152,15 @@ def reproduce(
     return data
 
 
-def _configuration(s: Setup, family, res, sdir, out, jobs, workers, say, report, force):
-    """One configuration after its curves: (OptimizeResult, [ReferenceState])."""
+def _configuration(s: Setup, res, sdir, out, jobs, workers, say, report, force):
+    """Steps 1-3 for one configuration: (its curves, OptimizeResult, [ReferenceState])."""
+    cases = [
+        Case(f"{s.name}_dp0={p:g}", str(sdir / s.scene_file), ((PRESSURE_KEY, repr(p)),), res.overrides)
+        for p in s.pressures
+    ]
+    say(f"curves {s.name}: {len(cases)} runs")
+    family = run_cases(cases, out / "curves", jobs, report, force=force, workers=workers)
+    _require_converged(family)
     say(f"optimize {s.name}: search over dp0/p_at in [0, {max(s.pressures):g}]")
     opt = minimize_stiffness(
         str(sdir / s.scene_file),
@@ -175,7 +180,7 @@ def _configuration(s: Setup, family, res, sdir, out, jobs, workers, say, report,
     say(f"  {s.name}: " + opt.describe())
     if not opt.found:
         raise ReproductionError(f"{s.name}: {opt.describe()}")
-    return opt, _reference_states(s, opt, family, out, sdir, res, jobs, workers, say, report, force)
+    return family, opt, _reference_states(s, opt, family, out, sdir, res, jobs, workers, say, report, force)
 
 
 @dataclass

@@ -247,10 +247,14 @@ class Workers:
         self.jobs = max(1, jobs or os.cpu_count() or 1)
         self._pool: ProcessPoolExecutor | None = None
         self._lock = threading.Lock()
+        self._closed = False
 
     def submit(self, *args):
-        """Queue one case (`_run_case` arguments); returns its future."""
+        """Queue one case (`_run_case` arguments); returns its future. After `terminate` or the
+        end of the `with` block it raises RuntimeError (a thread still submitting must stop)."""
         with self._lock:
+            if self._closed:
+                raise RuntimeError("tisim.sweep.Workers: the pool was stopped")
             if self._pool is None:
                 ctx = multiprocessing.get_context("spawn")
                 self._pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=ctx)
@@ -258,6 +262,8 @@ class Workers:
 
     def terminate(self) -> None:
         """Stop now: running cases leave folders without summary.json, which a rerun repeats."""
+        with self._lock:
+            self._closed = True
         if self._pool is not None:
             for proc in list(getattr(self._pool, "_processes", {}).values()):
                 proc.terminate()
@@ -268,6 +274,8 @@ class Workers:
         return self
 
     def __exit__(self, kind, *exc) -> None:
+        with self._lock:
+            self._closed = True
         if kind is not None and issubclass(kind, KeyboardInterrupt):
             self.terminate()
         elif self._pool is not None:
