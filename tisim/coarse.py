@@ -92,6 +92,7 @@ class CoarseMassBound:
     def __init__(self, model: Model, modes: CoarseModes):
         self.n_nodes = model.n_nodes
         self.n_modes = modes.n_modes
+        self.modes = modes
         self.phi = modes.matrix(model.n_nodes)
         dofs = (2 * model.elem_nodes[:, :, None] + np.arange(2)).reshape(-1, 8)  # K_e index 2a + i
         self.elem_dofs = dofs
@@ -118,5 +119,12 @@ class CoarseMassBound:
         k_phi = self.k_phi(elem_tangent)
         abs_k_phi = np.abs(k_phi)
         node_extra = abs_k_phi.sum(axis=1).reshape(self.n_nodes, 2).max(axis=1)
-        mode_row = abs_k_phi.sum(axis=0) + np.abs(self.phi.T @ k_phi).sum(axis=1)
+        # Phi^T K Phi over the modes' entries, not as a BLAS product: its result bits would
+        # depend on the BLAS thread count, and so would the masses and the run (sweeps on
+        # workers with other settings must give the same numbers)
+        m = self.modes
+        if self.n_modes == 0:
+            return node_extra, np.zeros(0)
+        phi_k_phi = np.add.reduceat(m.entry_weight[:, None] * k_phi[m.entry_dof], m.entry_start[:-1], axis=0)
+        mode_row = abs_k_phi.sum(axis=0) + np.abs(phi_k_phi).sum(axis=1)
         return node_extra, mode_row
