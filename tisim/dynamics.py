@@ -146,7 +146,8 @@ class DynamicStepper:
             VISCO_MODE=VISCO_INIT if dmp.prony else VISCO_OFF,
         )
         self.put_table(np.zeros(2))
-        evaluate(dev)  # starts the viscous history at the preload, Q = 0
+        self.viscous = bool(dmp.prony)  # the step kernel variant with the Prony terms compiled in
+        evaluate(dev, self.viscous)  # starts the viscous history at the preload, Q = 0
         # the push balancing the tissue's force on the bone at the preload (N/m of the modelled part)
         self.push = float(dev.get("node_r")[model.node_group == D.GROUP_BONE, 1].sum())
         dev.set_params(
@@ -169,10 +170,10 @@ class DynamicStepper:
         self.put_table(table)
         dev.set_params(TABLE_START=self.steps)
         if self.serial:
-            dev.call(K.advance, n_steps=n, serial=True)
+            dev.call(K.advance, n_steps=n, serial=True, viscous=self.viscous)
         else:
             for _ in range(n):
-                dev.call(K.advance, n_steps=1, serial=False)
+                dev.call(K.advance, n_steps=1, serial=False, viscous=self.viscous)
         self.steps += n
         diag = dev.get("diag")
         if diag[D.D_NONFINITE]:

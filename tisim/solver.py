@@ -82,11 +82,12 @@ def configure_device(dev: DeviceArrays, m: Model, s) -> float:
     return 1e-9 * max(moduli + [1.0]) * h
 
 
-def evaluate(dev: DeviceArrays) -> np.ndarray:
+def evaluate(dev: DeviceArrays, viscous: bool = False) -> np.ndarray:
     """Residual (into node_r), energies and contact sums at the current state; returns diag.
-    A contact search runs if the step counter in diag is a multiple of the search interval."""
+    A contact search runs if the step counter in diag is a multiple of the search interval.
+    `viscous`: with the Prony terms (the step kernel variant of true dynamics)."""
     dev.set_params(MOVE=0)
-    dev.call(K.advance, n_steps=1, serial=True)
+    dev.call(K.advance, n_steps=1, serial=True, viscous=viscous)
     dev.set_params(MOVE=1)
     return dev.get("diag")
 
@@ -195,6 +196,8 @@ class Relaxation:
         tolerance); the `IncrementStats` say converged False if `max_steps` ran out first. `NumericalFailure`
         (naming `context`) if the state breaks down."""
         spec, dev = self.spec, self.dev
+        if dev.iparams[K.I_VISCO_MODE] != 0:  # the relaxation's kernel variant has no Prony terms
+            raise RuntimeError("Relaxation.solve: the Prony terms are on (VISCO_MODE); switch them off first")
         self.reset_motion()
         self.update_masses()
         steps = 0
@@ -204,10 +207,10 @@ class Relaxation:
         inverted_checks = 0
         while True:
             if self.serial:
-                dev.call(K.advance, n_steps=n, serial=True)
+                dev.call(K.advance, n_steps=n, serial=True, viscous=False)
             else:
                 for _ in range(n):
-                    dev.call(K.advance, n_steps=1, serial=False)
+                    dev.call(K.advance, n_steps=1, serial=False, viscous=False)
             diag = dev.get("diag")
             steps = int(diag[D.D_STEPS])
             self.last_steps = steps

@@ -97,10 +97,10 @@ def _time_steps(dev, serial: bool, n: int, repeat: int) -> list[float]:
 
     def run(k):
         if serial:
-            dev.call(K.advance, n_steps=k, serial=True)
+            dev.call(K.advance, n_steps=k, serial=True, viscous=False)
         else:
             for _ in range(k):
-                dev.call(K.advance, n_steps=1, serial=False)
+                dev.call(K.advance, n_steps=1, serial=False, viscous=False)
         ti.sync()
 
     run(3)
@@ -208,8 +208,8 @@ def worker_compile() -> dict:
     setup = time.perf_counter() - t_import
     out = {"setup_s": setup}
     for name, call in (
-        ("advance_serial", lambda: dev.call(K.advance, n_steps=1, serial=True)),
-        ("advance_parallel", lambda: dev.call(K.advance, n_steps=1, serial=False)),
+        ("advance_serial", lambda: dev.call(K.advance, n_steps=1, serial=True, viscous=False)),
+        ("advance_parallel", lambda: dev.call(K.advance, n_steps=1, serial=False, viscous=False)),
         ("stiffness_bound", lambda: dev.call(K.stiffness_bound)),
     ):
         t0 = time.perf_counter()

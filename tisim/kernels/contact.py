@@ -327,7 +327,9 @@ def contact_forces(
         if ft == 0.0:
             slave_friction[p, KIND_PROBE] = 0.0
 
-        for col in ti.static(range(2)):
+        # the skin and the membrane candidate in a loop, not unrolled: one copy in Taichi's IR
+        # (its optimisation passes grow faster than the code: kernel compile time)
+        for col in range(2):
             kind = KIND_SKIN if col == 0 else KIND_MEMBRANE
             flag = FLAG_SKIN if col == 0 else FLAG_MEMBRANE
             q = slave_candidate[p, col]

@@ -135,9 +135,12 @@ def _element_force(
     elem_visc_S: ti.template(),
     elem_visc_Q: ti.template(),
     visc_coeff: ti.template(),
+    viscous: ti.template(),
 ):
     """Internal force of element e on its corners (4x2, f_int = dW/du) for corner displacements U,
-    its strain energy (J/m), the smallest Gauss-point J and the mean volume ratio Jbar."""
+    its strain energy (J/m), the smallest Gauss-point J and the mean volume ratio Jbar. `viscous`
+    (compile time) compiles the Prony terms in: the relaxation never needs them, and their four
+    unrolled copies are a third of the step kernel's compile time."""
     f = ti.Matrix.zero(float, 4, 2)
     W = 0.0
     Hs = [_gauss_H(e, g, U, elem_grad) for g in ti.static(range(4))]
@@ -153,8 +156,11 @@ def _element_force(
         if jv[g] > 0.0:
             if model == MODEL_MOONEY_RIVLIN:
                 P, wg = mooney_rivlin_isochoric_at(Fs[g], jv[g], jm13[g], prm[0], prm[1])
-                if visc_mode != VISCO_OFF:
-                    P += _viscous_stress(e, g, Fs[g], P, visc_terms, visc_mode, elem_visc_S, elem_visc_Q, visc_coeff)
+                if ti.static(viscous):
+                    if visc_mode != VISCO_OFF:
+                        P += _viscous_stress(
+                            e, g, Fs[g], P, visc_terms, visc_mode, elem_visc_S, elem_visc_Q, visc_coeff
+                        )
             else:
                 P, wg = corotational(Hs[g], prm[0], prm[1])
         w = elem_weight[e, g]
@@ -196,6 +202,7 @@ def solid_forces(
     elem_visc_S: ti.template(),
     elem_visc_Q: ti.template(),
     visc_coeff: ti.template(),
+    viscous: ti.template(),
 ):
     energy = 0.0  # local sum (a reduction), written to diag once
     for e in range(n_elem):
@@ -217,6 +224,7 @@ def solid_forces(
             elem_visc_S,
             elem_visc_Q,
             visc_coeff,
+            viscous,
         )
         elem_J[e] = jbar
         if ti.min(min_j, jbar) <= 0.0:
@@ -286,6 +294,7 @@ def solid_stiffness_bound(
                     elem_visc_S,
                     elem_visc_Q,
                     visc_coeff,
+                    False,
                 )
                 col += sign * f
             col /= 2.0 * h

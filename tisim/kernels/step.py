@@ -18,7 +18,9 @@ mass F_BONE_INV_MASS pushed down by F_BONE_PUSH (both for the modelled part).
 loop serial: cheapest for small meshes, where launch overhead dominates);
 `serial=False` runs one step whose loops are parallel over CPU threads. With
 iparams[I_MOVE] = 0 the serial variant only evaluates the residual, energies
-and contact sums at the current state (one kernel, compiled once).
+and contact sums at the current state (one kernel, compiled once). `viscous`
+compiles the Prony terms in (true dynamics with a Prony series only): without
+them the step kernel compiles in ~11 s instead of ~16 s on an empty offline cache.
 """
 
 import taichi as ti
@@ -170,8 +172,10 @@ def _forces(
     fparams: ti.template(),
     iparams: ti.template(),
     diag: ti.template(),
+    viscous: ti.template(),
 ):
-    """r = f_ext - f_int at the current state into node_r; energies and contact sums into diag."""
+    """r = f_ext - f_int at the current state into node_r; energies and contact sums into diag.
+    `viscous` (compile time): the Prony terms are compiled in (true dynamics only)."""
     _reset_step_diag(diag)
     visc_mode = iparams[I_VISCO_MODE]
     if iparams[I_MOVE] == 0 and visc_mode != VISCO_INIT:
@@ -218,6 +222,7 @@ def _forces(
         elem_visc_S,
         elem_visc_Q,
         visc_coeff,
+        viscous,
     )
     cell_areas(iparams[I_CELLS], node_X, node_u, seg_nodes, cell_seg_range, cell_origin, cell_area, diag)
     gas_pressures(
@@ -546,6 +551,7 @@ def advance(
     diag: nd,
     n_steps: ti.i32,
     serial: ti.template(),
+    viscous: ti.template(),
 ):
     if ti.static(serial):
         ti.loop_config(serialize=True)
@@ -608,6 +614,7 @@ def advance(
                     fparams,
                     iparams,
                     diag,
+                    viscous,
                 )
                 if iparams[I_MOVE] != 0:
                     _update(
@@ -686,6 +693,7 @@ def advance(
             fparams,
             iparams,
             diag,
+            viscous,
         )
         _update(
             node_u,
