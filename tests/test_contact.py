@@ -101,3 +101,12 @@ def test_plate_contact_force_is_energy_gradient():
     assert dg[D.D_CONTACT_E] > 0
     g = fd_gradient(hs, u, dofs, eps=1e-7 * H)
     np.testing.assert_allclose([r[i, k] for i, k in dofs], -g, atol=1e-6 * np.abs(g).max())
+
+
+def test_relaxation_refuses_to_run_with_the_prony_terms_on():
+    """The relaxation's step kernel has no Prony terms compiled in (advance(viscous=False), for
+    compile time): asked to relax with them on it would silently drop them, so it refuses."""
+    model, h, _ = block_on_plate()
+    h.dev.set_params(VISCO_MODE=1)
+    with pytest.raises(RuntimeError, match="the Prony terms are on"):
+        h.solve(np.zeros((model.n_nodes, 2)))
