@@ -107,6 +107,7 @@ def test_study_commands_reject_bad_arguments_with_one_line_and_exit_2(tmp_path):
         (("optimize", scene, "--range", "0.8"), "expected LO,HI"),
         (("optimize", scene, "--range", "0.8,0"), "expected lo < hi"),
         (("optimize", scene, "--stiffness", "tangent"), "needs --at-force"),
+        (("optimize", scene, "--increments", "3", "--set", "contact.friction=0.3"), "contact.friction is 0.3"),
         (("reproduce", "--scenes", str(tmp_path)), "expected a folder with single_bubble.yaml"),
     ):
         p = tisim(*args, "-o", str(tmp_path / "out"), cwd=tmp_path)

@@ -11,7 +11,7 @@ from test_contact import block_on_plate
 from tisim.kernels import step as K
 from tisim.mesh.block import block_mesh
 from tisim.scene import LinearElastic, MooneyRivlin
-from tisim.solver import evaluate
+from tisim.solver import evaluate, stiffness_bound
 
 MR = MooneyRivlin(c10=20e3, c01=5e3, bulk_modulus=50 * 2 * 25e3)  # K / mu = 50
 LE = LinearElastic(youngs_modulus=2e6, poisson_ratio=0.3)
@@ -43,7 +43,7 @@ def deformed(X, seed):
 def node_bound(h: Harness, u: np.ndarray) -> np.ndarray:
     h.set_u(u)
     evaluate(h.dev)
-    h.dev.call(K.stiffness_bound)
+    stiffness_bound(h.dev)
     return h.dev.get("node_stiffness")
 
 

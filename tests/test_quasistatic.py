@@ -208,3 +208,19 @@ def test_frictionless_end_state_does_not_depend_on_the_increments():
         gap[mu] = (abs(f2 / f6 - 1), float(np.abs(u2 - u6).max()))
     assert gap[0.0][0] <= 1e-3 and gap[0.0][1] <= 2e-6
     assert gap[0.3][1] >= 10 * gap[0.0][1]  # friction: the test would see a path dependence
+
+
+def test_without_ir_optimisation_switches_them_off_and_restores_the_setting(single):
+    """The stiffness bound compiles inside `without_ir_optimisation` (cold-start time); the
+    global setting (solver.kernel_optimization) must come back, even after an error."""
+    import taichi as ti
+
+    from tisim.runtime import without_ir_optimisation
+
+    cfg = ti.lang.impl.current_cfg()
+    before = cfg.advanced_optimization
+    with pytest.raises(RuntimeError, match="inside"):
+        with without_ir_optimisation():
+            assert cfg.advanced_optimization is False
+            raise RuntimeError("inside")
+    assert cfg.advanced_optimization == before

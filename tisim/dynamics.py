@@ -19,7 +19,7 @@ from .kernels import step as K
 from .kernels.constitutive import MODEL_MOONEY_RIVLIN
 from .kernels.solid import VISCO_INIT, VISCO_OFF, VISCO_STEP
 from .model import Model
-from .solver import NumericalFailure, evaluate
+from .solver import NumericalFailure, evaluate, stiffness_bound
 
 
 def lumped_masses(model: Model) -> np.ndarray:
@@ -86,7 +86,7 @@ def stable_step(
     params[mr, :2] *= factor
     dev.put("material_params", params)
     evaluate(dev)
-    dev.call(K.stiffness_bound)
+    stiffness_bound(dev)
     dev.put("material_params", model.material_params)
     k = dev.get("node_stiffness") + contact_stiffness_bound(model, dev)
     moving = free.any(axis=1)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import taichi as ti
 
 _ARCH = {"cpu": "cpu", "gpu": "gpu", "cuda": "cuda", "vulkan": "vulkan", "metal": "metal"}
@@ -30,3 +32,17 @@ def init_taichi(arch: str = "cpu", precision: str = "f64", threads: int = 2, opt
         )
         _current = key
     return str(ti.lang.impl.current_cfg().arch).split(".")[-1]
+
+
+@contextmanager
+def without_ir_optimisation():
+    """Kernels first launched (so compiled) inside the block skip Taichi's IR optimisations,
+    as with `optimize` False; the setting is restored after (the offline cache keys kernels
+    by it). For kernels launched rarely, where compile time is all they cost."""
+    cfg = ti.lang.impl.current_cfg()
+    before = cfg.advanced_optimization
+    cfg.advanced_optimization = False
+    try:
+        yield
+    finally:
+        cfg.advanced_optimization = before

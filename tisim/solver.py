@@ -30,6 +30,7 @@ from .kernels import step as K
 from .kernels.contact import N_KINDS
 from .mesh.fingertip import LAYER_NAMES
 from .model import Model
+from .runtime import without_ir_optimisation
 from .scene import Solver as SolverSpec
 
 
@@ -80,6 +81,14 @@ def configure_device(dev: DeviceArrays, m: Model, s) -> float:
     )
     moduli = list(np.abs(m.material_params[:, :3]).ravel()) + [kt / 0.3e-3 for kt in m.seg_tension_coeff[:1]]
     return 1e-9 * max(moduli + [1.0]) * h
+
+
+def stiffness_bound(dev: DeviceArrays) -> None:
+    """Launch the stiffness bound kernel (into node_stiffness and elem_tangent), compiled
+    without Taichi's IR optimisations: launched once per increment, it runs as fast either
+    way, and they are 1.1 of its 1.9 s compile on an empty offline cache (measured)."""
+    with without_ir_optimisation():
+        dev.call(K.stiffness_bound)
 
 
 def evaluate(dev: DeviceArrays, viscous: bool = False) -> np.ndarray:
@@ -162,7 +171,7 @@ class Relaxation:
         modes) in contact, as the contacts act."""
         dev = self.dev
         evaluate(dev)  # current areas, pressures and contact candidates
-        dev.call(K.stiffness_bound)
+        stiffness_bound(dev)
         k = dev.get("node_stiffness")
         n_modes = 0
         if self.coarse is not None and dev.iparams[K.I_ELEMS] > 0:  # (no modes while the solids are off)

@@ -202,6 +202,7 @@ def worker_compile() -> dict:
     import taichi as ti
 
     from tisim.kernels import step as K
+    from tisim.solver import stiffness_bound
 
     t_import = time.perf_counter()
     scene, model, dev, relax = _setup(_default_element_size() * 4, "f64", 2)
@@ -210,7 +211,7 @@ def worker_compile() -> dict:
     for name, call in (
         ("advance_serial", lambda: dev.call(K.advance, n_steps=1, serial=True, viscous=False)),
         ("advance_parallel", lambda: dev.call(K.advance, n_steps=1, serial=False, viscous=False)),
-        ("stiffness_bound", lambda: dev.call(K.stiffness_bound)),
+        ("stiffness_bound", lambda: stiffness_bound(dev)),
     ):
         t0 = time.perf_counter()
         call()
