@@ -20,7 +20,7 @@ Sections (every figure is the median of --repeat runs, with min and max):
              speed ratio.
   compile    Taichi kernel compile time, offline cache cold (empty cache folder) and warm.
   curve      `tisim run scenes/single_bubble.yaml` (dp0 = 0.3 p_at, 3 mm): wall time and
-             steps, warm cache; one cold-cache start.
+             steps, warm cache; as many cold-cache starts (each with an empty cache).
   reproduce  `tisim reproduce` full and `--quick` (-j 2).
   vibration  `tisim run scenes/vibration_single.yaml` on 3 bands (100, 400, 1000 Hz):
              steps, step size, wall time per simulated second.
@@ -320,10 +320,18 @@ def _tisim_run(scene: Path, overrides=(), env=None) -> tuple[float, dict]:
         return wall, summary
 
 
+def _cold_runs(repeat: int, overrides=()) -> list[tuple[float, dict]]:
+    """`repeat` runs of the curve, each with an empty offline cache of its own."""
+    out = []
+    for _ in range(repeat):
+        with tempfile.TemporaryDirectory() as cache:
+            out.append(_tisim_run(SCENE, overrides, env=dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache)))
+    return out
+
+
 def section_curve(repeat: int, warm_compile: float | None) -> dict:
     runs = [_tisim_run(SCENE) for _ in range(repeat)]
-    with tempfile.TemporaryDirectory() as cache:
-        cold_wall, cold = _tisim_run(SCENE, env=dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache))
+    cold = _cold_runs(repeat)
     walls = [w for w, _ in runs]
     inner = [s["wall_time_s"] for _, s in runs]
     out = {
@@ -331,20 +339,18 @@ def section_curve(repeat: int, warm_compile: float | None) -> dict:
         "run_wall_s": stats(inner),  # simulate(): model, kernels (cache load) and relaxation
         "steps": runs[0][1]["total_steps"],
         "force_at_3mm_N_per_m": runs[0][1]["force_at_max_displacement_N_per_m"],
-        "cold_cache_process_wall_s": cold_wall,
-        "cold_cache_run_wall_s": cold["wall_time_s"],
+        "cold_cache_process_wall_s": stats([w for w, _ in cold]),
+        "cold_cache_run_wall_s": stats([x["wall_time_s"] for _, x in cold]),
     }
     if warm_compile is not None:
         out["run_wall_minus_kernel_load_s"] = stats([w - warm_compile for w in inner])
     # the same curve with Taichi's IR optimisations off: faster compile, slower steps
     fast_set = ["solver.kernel_optimization=false"]
     fast = [_tisim_run(SCENE, fast_set) for _ in range(repeat)]
-    with tempfile.TemporaryDirectory() as cache:
-        fast_cold_wall, _ = _tisim_run(SCENE, fast_set, env=dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache))
     out["unoptimised_kernels"] = {
         "process_wall_s": stats([w for w, _ in fast]),
         "run_wall_s": stats([x["wall_time_s"] for _, x in fast]),
-        "cold_cache_process_wall_s": fast_cold_wall,
+        "cold_cache_process_wall_s": stats([w for w, _ in _cold_runs(repeat, fast_set)]),
     }
     return out
 
@@ -430,7 +436,7 @@ def table(res: dict) -> str:
         lines.append(
             f"single-bubble curve to 3 mm: {fmt(r['process_wall_s'], 's', digits=3)} process wall, "
             f"{fmt(r['run_wall_s'], 's', digits=3)} in simulate(), {r['steps']} steps; cold cache "
-            f"{r['cold_cache_process_wall_s']:.3g} s process wall"
+            f"{fmt(r['cold_cache_process_wall_s'], 's', digits=3)} process wall"
             + (
                 f"; without kernel load {fmt(r['run_wall_minus_kernel_load_s'], 's', digits=3)}"
                 if "run_wall_minus_kernel_load_s" in r
@@ -440,7 +446,7 @@ def table(res: dict) -> str:
         f = r["unoptimised_kernels"]
         lines.append(
             f"  with solver.kernel_optimization false: {fmt(f['process_wall_s'], 's', digits=3)} process wall, "
-            f"cold cache {f['cold_cache_process_wall_s']:.3g} s"
+            f"cold cache {fmt(f['cold_cache_process_wall_s'], 's', digits=3)}"
         )
     if "reproduce" in res:
         r = res["reproduce"]
