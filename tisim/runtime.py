@@ -13,9 +13,9 @@ _current: tuple | None = None
 def init_taichi(arch: str = "cpu", precision: str = "f64", threads: int = 2, optimize: bool = True) -> str:
     """Initialise Taichi if the requested settings differ from the running ones.
     Re-initialising discards all Taichi arrays, so results are kept as numpy.
-    `optimize` False skips Taichi's own IR optimisations (LLVM still optimises): the step
-    kernel then compiles in ~3 s instead of ~22 s on an empty offline cache and runs ~4 %
-    slower (measured, docs/performance.md); the offline cache keeps both variants apart.
+    `optimize` False skips Taichi's own IR optimisations (LLVM still optimises): a cold start
+    of the default curve then takes ~11 s instead of ~18 s and its steps run ~10 % slower
+    (measured, docs/performance.md); the offline cache keeps both variants apart.
     Returns the arch actually in use (a GPU request falls back to the CPU)."""
     global _current
     key = (arch, precision, threads, optimize)

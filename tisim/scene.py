@@ -403,7 +403,8 @@ class Solver:
         lo=0.0,
     )
     kernel_optimization: bool = _f(
-        True, "Taichi IR optimisations (false: kernels compile ~7x faster on an empty cache, steps ~4 % slower)"
+        True,
+        "Taichi IR optimisations (false: a cold start 11 instead of 18 s for the default curve, steps ~10 % slower)",
     )
 
 
