@@ -240,7 +240,8 @@ def test_reference_states_rerun_a_search_minimum_and_a_short_curve_at_the_curves
     opt.evaluations.append(Evaluation(0.05, 2e4, result("search", 3e-3, 3, 106.0), 2))
     opt.evaluations.sort(key=lambda e: e.x)
     res = rp.RESOLUTIONS["full"]
-    states = rp._reference_states(s, opt, family, tmp_path, ROOT / "scenes", res, 2, None, print, None, False)
+    runs = rp._Runs(res, ROOT / "scenes", tmp_path, 2, None, print, None, False)
+    states = rp._reference_states(s, opt, family, runs)
 
     # reach 3 mm * 104 / 84 * 1.15 = 4.27 mm -> 22 increments of 0.2 mm
     assert [c.name for c in reruns] == ["single_dp0=0_to_4.4mm", "single_dp0=0.05_to_3mm"]

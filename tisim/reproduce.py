@@ -28,6 +28,7 @@ import time
 from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -93,6 +94,34 @@ def find_scene_dir(scene_dir=None) -> Path:
     )
 
 
+@dataclass(frozen=True)
+class _Runs:
+    """Where and how one reproduction's runs go: resolution, scene and output folders, the
+    shared worker pool and the progress callbacks."""
+
+    res: Resolution
+    scene_dir: Path
+    out: Path
+    jobs: int | None
+    workers: Workers | None
+    say: Callable[[str], None]
+    report: Callable | None  # case_reporter: one line per finished case
+    force: bool
+
+    def scene(self, s: Setup) -> str:
+        return str(self.scene_dir / s.scene_file)
+
+    def case(self, name: str, s: Setup, p: float, extra: tuple = ()) -> Case:
+        """One run of configuration `s` at dp0 / p_at = p with the resolution's overrides (+ `extra`)."""
+        return Case(name, self.scene(s), ((PRESSURE_KEY, repr(p)),), self.res.overrides + tuple(extra))
+
+    def run(self, cases: list[Case], folder: str) -> list[CaseResult]:
+        """`run_cases` into out/folder on the shared pool; ReproductionError if any did not converge."""
+        done = run_cases(cases, self.out / folder, self.jobs, self.report, force=self.force, workers=self.workers)
+        _require_converged(done)
+        return done
+
+
 def reproduce(
     outdir, quick: bool = False, jobs: int | None = None, scene_dir=None, progress=None, tick=None, force=False
 ) -> dict:
@@ -113,10 +142,9 @@ def reproduce(
     # their runs share one pool of worker processes, which never waits for the other's stage
     threads = ThreadPoolExecutor(len(SETUPS))
     with Workers(jobs) as workers:
+        runs = _Runs(res, sdir, out, jobs, workers, say, report, force)
         try:
-            futures = [
-                threads.submit(_configuration, s, res, sdir, out, jobs, workers, say, report, force) for s in SETUPS
-            ]
+            futures = [threads.submit(_configuration, s, runs) for s in SETUPS]
             wait(futures, return_when=FIRST_EXCEPTION)  # an error in one configuration stops both
             failed = [f.exception() for f in futures if f.done() and f.exception() is not None]
             if failed:
@@ -137,14 +165,14 @@ def reproduce(
     from . import figures
 
     figures.write_all(out, data, family, optimum, states, REFERENCE_FORCE)
-    runs = (
+    done = (
         curves
         + [e.case for o in optimum.values() for e in o.evaluations if e.round > 0]
         + [s.source for s in states if s.rerun]
     )
-    data["runs"] = len(runs)
-    data["runs_reused"] = sum(r.reused for r in runs)
-    data["run_time_sum_s"] = sum(r.summary["wall_time_s"] for r in runs)
+    data["runs"] = len(done)
+    data["runs_reused"] = sum(r.reused for r in done)
+    data["run_time_sum_s"] = sum(r.summary["wall_time_s"] for r in done)
     data["figures"] = sorted(p.name for p in out.glob("*.png"))
     data["wall_time_s"] = time.perf_counter() - t0
     atomic_write_text(out / "reproduction.json", json.dumps(data, indent=2) + "\n")
@@ -152,35 +180,31 @@ def reproduce(
     return data
 
 
-def _configuration(s: Setup, res, sdir, out, jobs, workers, say, report, force):
+def _configuration(s: Setup, runs: _Runs):
     """Steps 1-3 for one configuration: (its curves, OptimizeResult, [ReferenceState])."""
-    cases = [
-        Case(f"{s.name}_dp0={p:g}", str(sdir / s.scene_file), ((PRESSURE_KEY, repr(p)),), res.overrides)
-        for p in s.pressures
-    ]
-    say(f"curves {s.name}: {len(cases)} runs")
-    family = run_cases(cases, out / "curves", jobs, report, force=force, workers=workers)
-    _require_converged(family)
-    say(f"optimize {s.name}: search over dp0/p_at in [0, {max(s.pressures):g}]")
+    cases = [runs.case(f"{s.name}_dp0={p:g}", s, p) for p in s.pressures]
+    runs.say(f"curves {s.name}: {len(cases)} runs")
+    family = runs.run(cases, "curves")
+    runs.say(f"optimize {s.name}: search over dp0/p_at in [0, {max(s.pressures):g}]")
     opt = minimize_stiffness(
-        str(sdir / s.scene_file),
+        runs.scene(s),
         PRESSURE_KEY,
         0.0,
         max(s.pressures),
-        out / f"optimize_{s.name}",
-        tol=res.tol,
-        jobs=jobs,
-        overrides=res.overrides,
+        runs.out / f"optimize_{s.name}",
+        tol=runs.res.tol,
+        jobs=runs.jobs,
+        overrides=runs.res.overrides,
         known=list(zip(s.pressures, family)),
-        progress=report,
-        force=force,
-        increments=res.search_increments,
-        workers=workers,
+        progress=runs.report,
+        force=runs.force,
+        increments=runs.res.search_increments,
+        workers=runs.workers,
     )
-    say(f"  {s.name}: " + opt.describe())
+    runs.say(f"  {s.name}: " + opt.describe())
     if not opt.found:
         raise ReproductionError(f"{s.name}: {opt.describe()}")
-    return family, opt, _reference_states(s, opt, family, out, sdir, res, jobs, workers, say, report, force)
+    return family, opt, _reference_states(s, opt, family, runs)
 
 
 @dataclass
@@ -206,7 +230,7 @@ def _require_converged(cases) -> None:
         )
 
 
-def _reference_states(s, opt, family, out, sdir, res, jobs, workers, say, report, force) -> list[ReferenceState]:
+def _reference_states(s: Setup, opt, family, runs: _Runs) -> list[ReferenceState]:
     """The states of configuration `s` at the reference force for dp0 = 0, the study's
     minimum-stiffness pressure and ours. A curve that stops below the force is rerun
     further, and a search run (fewer, larger increments) is rerun, both with the family
@@ -227,19 +251,11 @@ def _reference_states(s, opt, family, out, sdir, res, jobs, workers, say, report
         reach = d_max * min(REFERENCE_FORCE / max(e.case.force[-1], 1e-9), 3.0) * 1.15 if short else d_max
         n_ext = int(math.ceil(reach / inc - 1e-9))
         over = (f"loading.max_displacement={n_ext * inc!r}", f"loading.increments={n_ext}")
-        reruns[p] = Case(
-            f"{s.name}_dp0={p:.6g}_to_{n_ext * inc * 1e3:.3g}mm",
-            str(sdir / s.scene_file),
-            ((PRESSURE_KEY, repr(p)),),
-            res.overrides + over,
-        )
+        reruns[p] = runs.case(f"{s.name}_dp0={p:.6g}_to_{n_ext * inc * 1e3:.3g}mm", s, p, over)
     rerun = {}
     if reruns:
-        say(f"reference force: {s.name}: {len(reruns)} curves rerun at the curves' increment size")
-        names = list(reruns)
-        done = run_cases([reruns[p] for p in names], out / "reference", jobs, report, force=force, workers=workers)
-        _require_converged(done)
-        rerun = dict(zip(names, done))
+        runs.say(f"reference force: {s.name}: {len(reruns)} curves rerun at the curves' increment size")
+        rerun = dict(zip(reruns, runs.run(list(reruns.values()), "reference")))
     states = []
     for p, role, c in wanted:
         src = rerun.get(p, c)
