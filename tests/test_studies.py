@@ -43,6 +43,13 @@ def test_curve_measures_are_exact_on_a_quadratic_curve():
     assert np.isnan(displacement_at_force(d, F, 1e3))
 
 
+def search(tmp_path, lo=0.0, hi=0.8, **kw):
+    """The bracketing search over the single bubble's initial pressure."""
+    return opt.minimize_stiffness(
+        str(SCENES / "single_bubble.yaml"), "gas.initial_pressure_ratio", lo, hi, tmp_path, **kw
+    )
+
+
 class FakeRuns:
     """Stands in for run_cases: each 'run' has the secant stiffness k(x) (F = k d)."""
 
@@ -68,9 +75,7 @@ class FakeRuns:
 def test_bracketing_search_finds_a_known_minimum_within_its_tolerance(monkeypatch, tmp_path, x_min):
     runs = FakeRuns(lambda x: 3e4 * (1.0 + (x - x_min) ** 2))
     monkeypatch.setattr(opt, "run_cases", runs)
-    r = opt.minimize_stiffness(
-        str(SCENES / "single_bubble.yaml"), "gas.initial_pressure_ratio", 0.0, 0.8, tmp_path, tol=0.01
-    )
+    r = search(tmp_path, tol=0.01)
     assert r.converged and r.unimodal
     assert abs(r.best.x - x_min) <= 0.01
     a, c = r.bracket
@@ -82,9 +87,7 @@ def test_bracketing_search_finds_a_known_minimum_within_its_tolerance(monkeypatc
 
 def test_search_reports_a_curve_with_two_minima(monkeypatch, tmp_path):
     monkeypatch.setattr(opt, "run_cases", FakeRuns(lambda x: 3e4 * (1.0 + np.cos(12 * x) * 0.1 + x)))
-    r = opt.minimize_stiffness(
-        str(SCENES / "single_bubble.yaml"), "gas.initial_pressure_ratio", 0.0, 0.8, tmp_path, tol=0.01, points=9
-    )
+    r = search(tmp_path, tol=0.01, points=9)
     assert not r.unimodal
     assert "not unimodal" in r.describe()
 
@@ -99,20 +102,10 @@ def test_search_rejects_a_bad_range_and_a_tangent_without_force(tmp_path):
 def test_search_runs_take_the_given_increments_and_the_known_runs_stay(monkeypatch, tmp_path):
     runs = FakeRuns(lambda x: 3e4 * (1.0 + (x - 0.2) ** 2))
     monkeypatch.setattr(opt, "run_cases", runs)
-    known = FakeRuns(lambda x: 3e4 * (1.0 + (x - 0.2) ** 2))
     seeds = [0.0, 0.35, 0.7]
-    seeded = known([Case(f"k{x}", "s.yaml", (("k", repr(x)),)) for x in seeds], tmp_path / "known")
-    r = opt.minimize_stiffness(
-        str(SCENES / "single_bubble.yaml"),
-        "gas.initial_pressure_ratio",
-        0.0,
-        0.7,
-        tmp_path,
-        tol=0.01,
-        overrides=("symmetry=half",),
-        known=list(zip(seeds, seeded)),
-        increments=3,
-    )
+    seeded = FakeRuns(runs.k)([Case(f"k{x}", "s.yaml", (("k", repr(x)),)) for x in seeds], tmp_path / "known")
+    kw = dict(tol=0.01, overrides=("symmetry=half",), known=list(zip(seeds, seeded)), increments=3)
+    r = search(tmp_path, hi=0.7, **kw)
     assert r.converged and abs(r.best.x - 0.2) <= 0.01
     assert runs.overrides and all(o == ("symmetry=half", "loading.increments=3") for o in runs.overrides)
     assert sorted(e.x for e in r.evaluations if e.round == 0) == seeds  # the seeds are used, not rerun
@@ -120,13 +113,12 @@ def test_search_runs_take_the_given_increments_and_the_known_runs_stay(monkeypat
 
 
 def test_search_increments_are_refused_where_the_end_state_depends_on_the_path(tmp_path):
-    scene, key = str(SCENES / "single_bubble.yaml"), "gas.initial_pressure_ratio"
     with pytest.raises(SceneError, match="contact.friction is 0.3: expected 0"):
-        opt.minimize_stiffness(scene, key, 0.0, 0.8, tmp_path, overrides=("contact.friction=0.3",), increments=3)
+        search(tmp_path, overrides=("contact.friction=0.3",), increments=3)
     with pytest.raises(SceneError, match="only with --stiffness secant"):
-        opt.minimize_stiffness(scene, key, 0.0, 0.8, tmp_path, kind="tangent", at_force=50.0, increments=3)
+        search(tmp_path, kind="tangent", at_force=50.0, increments=3)
     with pytest.raises(SceneError, match="expected a whole number >= 1"):
-        opt.minimize_stiffness(scene, key, 0.0, 0.8, tmp_path, increments=0)
+        search(tmp_path, increments=0)
 
 
 def test_search_where_no_run_converges_says_so(monkeypatch, tmp_path):
@@ -138,7 +130,7 @@ def test_search_where_no_run_converges_says_so(monkeypatch, tmp_path):
             return out
 
     monkeypatch.setattr(opt, "run_cases", Failing(lambda x: 1.0))
-    r = opt.minimize_stiffness(str(SCENES / "single_bubble.yaml"), "gas.initial_pressure_ratio", 0.0, 0.8, tmp_path)
+    r = search(tmp_path)
     assert not r.found and not r.converged and r.best is None and len(r.failed) == 5
     assert "no run converged" in r.describe()
     assert json.loads((tmp_path / "optimize.json").read_text())["best_value"] is None
@@ -157,14 +149,6 @@ def test_search_narrows_past_a_failed_run(monkeypatch, tmp_path):
 
     runs = FailingNear(lambda x: 3e4 * (1.0 + (x - 0.0875) ** 2 * 50))
     monkeypatch.setattr(opt, "run_cases", runs)
-    r = opt.minimize_stiffness(
-        str(SCENES / "single_bubble.yaml"),
-        "gas.initial_pressure_ratio",
-        0.0,
-        0.7,
-        tmp_path,
-        tol=0.01,
-        initial=[0.0, 0.0875, 0.175, 0.35, 0.7],
-    )
+    r = search(tmp_path, hi=0.7, tol=0.01, initial=[0.0, 0.0875, 0.175, 0.35, 0.7])
     assert r.failed and r.converged, r.describe()
     assert abs(r.best.x - 0.0875) <= 0.01

@@ -25,7 +25,7 @@ import numpy as np
 
 from .curves import stiffness
 from .result import atomic_write_text, save_figure
-from .scene import SceneError
+from .scene import SceneError, load_scene
 from .sweep import Case, CaseResult, SceneSource, Workers, run_cases
 
 MAX_ROUNDS = 12
@@ -214,8 +214,6 @@ def minimize_stiffness(
 
 def _check_path_free(scene, overrides, kind: str, increments: int) -> None:
     """`increments` may only change how the search's runs reach d_max, not what they find there."""
-    from .scene import load_scene
-
     if not (isinstance(increments, int) and increments >= 1):
         raise SceneError(f"--increments: {increments}: expected a whole number >= 1")
     if kind != "secant":

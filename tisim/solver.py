@@ -28,6 +28,7 @@ from .device import DeviceArrays
 from .kernels import diag as D
 from .kernels import step as K
 from .kernels.contact import N_KINDS
+from .kernels.solid import VISCO_OFF
 from .mesh.fingertip import LAYER_NAMES
 from .model import Model
 from .runtime import without_ir_optimisation
@@ -205,7 +206,7 @@ class Relaxation:
         tolerance); the `IncrementStats` say converged False if `max_steps` ran out first. `NumericalFailure`
         (naming `context`) if the state breaks down."""
         spec, dev = self.spec, self.dev
-        if dev.iparams[K.I_VISCO_MODE] != 0:  # the relaxation's kernel variant has no Prony terms
+        if dev.iparams[K.I_VISCO_MODE] != VISCO_OFF:  # the relaxation's kernel variant has no Prony terms
             raise RuntimeError("Relaxation.solve: the Prony terms are on (VISCO_MODE); switch them off first")
         self.reset_motion()
         self.update_masses()
