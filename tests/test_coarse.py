@@ -10,6 +10,7 @@ from test_contact import H as H_PLATE
 from test_contact import block_on_plate
 from test_masses import LE, MR, deformed, fd_tangent, node_bound
 from tisim.coarse import hat_modes
+from tisim.device import node_mode_tables
 from tisim.kernels import step as K
 from tisim.mesh.block import block_mesh
 from tisim.model import build_model
@@ -42,6 +43,34 @@ def test_hats_are_a_partition_of_unity_on_the_free_fingertip_dofs():
     np.testing.assert_allclose(total[free & finger[:, None]], 1.0, atol=1e-12)
     assert np.all(total[~free] == 0.0) and np.all(total[~finger] == 0.0)
     assert 30 < modes.n_modes < 100  # 16 x 14 mm section on a 4 mm grid, x and y
+
+
+def test_the_step_kernels_mode_tables_hold_the_same_phi_node_major_and_mode_major():
+    """`device.node_mode_tables`, what the step kernel reads: node-major (u += Phi dq, a gather per
+    node, parallel without atomics) with each dof's modes ascending, so that it adds them in the
+    order a scatter mode by mode would (bit for bit); mode-major (Phi^T r) through the entry
+    slots. A dof in more than NODE_MODES modes is refused."""
+    m = build_model(load_scene(SCENES / "single_bubble.yaml"))
+    modes = hat_modes(m, 4e-3)
+    t = node_mode_tables(m.n_nodes, modes.entry_start, modes.entry_dof, modes.entry_weight)
+    width = K.NODE_MODES
+    node_mode = t["node_mode"].reshape(2 * m.n_nodes, width)
+    node_weight = t["node_mode_weight"].reshape(2 * m.n_nodes, width)
+    phi = np.zeros((2 * m.n_nodes, modes.n_modes))
+    for s in range(width):
+        has = node_mode[:, s] >= 0
+        phi[np.flatnonzero(has), node_mode[has, s]] += node_weight[has, s]
+    np.testing.assert_array_equal(phi, modes.matrix(m.n_nodes))
+    used = node_mode >= 0
+    assert np.all(used[:, :-1] | ~used[:, 1:])  # unused slots only after the used ones
+    assert np.all((np.diff(node_mode, axis=1) > 0) | ~used[:, 1:])  # modes ascending
+    assert used.sum(axis=1).max() == width  # the default grid fills the table somewhere
+    slot = t["mode_entry_slot"]
+    np.testing.assert_array_equal(slot // width, modes.entry_dof)
+    np.testing.assert_array_equal(t["node_mode"][slot], np.repeat(np.arange(modes.n_modes), np.diff(modes.entry_start)))
+    np.testing.assert_array_equal(t["node_mode_weight"][slot], modes.entry_weight)
+    with pytest.raises(ValueError, match=f"node 0 component 1 is in more than {width} modes"):
+        node_mode_tables(1, np.arange(width + 2), np.ones(width + 1, int), np.ones(width + 1))
 
 
 def test_k_phi_is_the_directional_derivative_of_the_residual():

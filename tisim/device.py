@@ -85,6 +85,35 @@ _ALWAYS_F64 = {
 }  # geometry; material math stays in the working precision
 
 
+def node_mode_tables(n_nodes: int, start: np.ndarray, dof: np.ndarray, weight: np.ndarray) -> dict:
+    """The coarse modes' CSR entries (mode j moves dof[k] by weight[k], k in [start[j], start[j + 1]))
+    as the step kernel reads them: node-major for u += Phi dq, node_mode[(2 i + c) NODE_MODES + s]
+    the s-th mode (ascending) that moves component c of node i (-1 past the last) and
+    node_mode_weight its weight; mode-major for Phi^T r, mode_entry_slot[k] the index of entry k
+    in those tables. At most NODE_MODES modes per dof (one level of hats)."""
+    width = K.NODE_MODES
+    dof, weight = np.asarray(dof, np.int64), np.asarray(weight, float)
+    mode = np.repeat(np.arange(len(start) - 1), np.diff(start))
+    order = np.argsort(dof, kind="stable")  # by dof; within a dof the modes stay ascending
+    dof_sorted = dof[order]
+    rank = np.arange(len(order)) - np.searchsorted(dof_sorted, dof_sorted, side="left")
+    if len(rank) and rank.max() >= width:
+        d = int(dof_sorted[np.argmax(rank)])
+        raise ValueError(f"coarse modes: node {d // 2} component {d % 2} is in more than {width} modes")
+    slot = np.empty(len(dof), np.int64)
+    slot[order] = dof_sorted * width + rank
+    node_mode = -np.ones(2 * n_nodes * width, np.int64)
+    node_weight = np.zeros(2 * n_nodes * width)
+    node_mode[slot] = mode
+    node_weight[slot] = weight
+    return {
+        "mode_entry_start": np.asarray(start, np.int64),
+        "mode_entry_slot": slot,
+        "node_mode": node_mode,
+        "node_mode_weight": node_weight,
+    }
+
+
 class DeviceArrays:
     """The Taichi ndarrays of one model: its mesh arrays and zeroed solver state, keyed by kernel argument
     name; float arrays in the run's precision (`f64` or `f32`; positions and a few others always f64)."""
@@ -155,9 +184,8 @@ class DeviceArrays:
         dof[k] (2 node + component) by weight[k] for k in [start[j], start[j + 1]); their state
         (mode_state columns K.MODE_*: velocity, residuals, inverse mass, contact share) zeroed. The
         solver switches them on with the MODES parameter."""
-        self.put("mode_entry_start", start)
-        self.put("mode_entry_dof", dof)
-        self.put("mode_entry_weight", weight)
+        for name, value in node_mode_tables(self.model.n_nodes, start, dof, weight).items():
+            self.put(name, value)
         self.put("mode_state", np.zeros((len(start) - 1, K.N_MODE_STATE)))
 
     def get(self, name: str) -> np.ndarray:

@@ -82,9 +82,15 @@ N_FPARAMS = 17
 N_IPARAMS = 23
 
 DAMP_NONE, DAMP_ADAPTIVE, DAMP_FIXED = 0, 1, 2
-# mode_state columns (coarse modes of the relaxation, `tisim.coarse`)
-MODE_V, MODE_R, MODE_G, MODE_INV_MASS, MODE_CONTACT_MASS = 0, 1, 2, 3, 4
-N_MODE_STATE = 5
+# mode_state columns (coarse modes of the relaxation, `tisim.coarse`); MODE_DU: the mode's
+# coordinate change dt q' of the latest step (0 where it did not move)
+MODE_V, MODE_R, MODE_G, MODE_INV_MASS, MODE_CONTACT_MASS, MODE_DU = 0, 1, 2, 3, 4, 5
+N_MODE_STATE = 6
+# modes per dof in the node-major tables, entry (2 i + c) NODE_MODES + s for component c of node i:
+# the four hats of the dof's grid cell, one level (`device.node_mode_tables` checks it); a power
+# of two, so that the kernels take the entry apart with shifts
+NODE_MODES_LOG2 = 2
+NODE_MODES = 1 << NODE_MODES_LOG2
 
 
 @ti.func
@@ -296,8 +302,8 @@ def _forces(
 def _mode_residuals(
     n_mode,
     mode_entry_start: ti.template(),
-    mode_entry_dof: ti.template(),
-    mode_entry_weight: ti.template(),
+    mode_entry_slot: ti.template(),
+    node_mode_weight: ti.template(),
     mode_state: ti.template(),
     node_r: ti.template(),
     node_contact_k: ti.template(),
@@ -311,10 +317,11 @@ def _mode_residuals(
         g = 0.0
         c = 0.0
         for k in range(mode_entry_start[j], mode_entry_start[j + 1]):
-            dof = mode_entry_dof[k]
-            w = mode_entry_weight[k]
-            g += w * node_r[dof // 2][dof % 2]
-            c += ti.abs(w) * node_contact_k[dof // 2]
+            slot = mode_entry_slot[k]
+            i = slot >> (NODE_MODES_LOG2 + 1)
+            w = node_mode_weight[slot]
+            g += w * node_r[i][(slot >> NODE_MODES_LOG2) & 1]
+            c += ti.abs(w) * node_contact_k[i]
         st = mode_state[j]
         st[MODE_G] = g
         need = contact_mass * c
@@ -335,9 +342,10 @@ def _update(
     node_contact_mass: ti.template(),
     node_group: ti.template(),
     mode_entry_start: ti.template(),
-    mode_entry_dof: ti.template(),
-    mode_entry_weight: ti.template(),
+    mode_entry_slot: ti.template(),
     mode_state: ti.template(),
+    node_mode: ti.template(),
+    node_mode_weight: ti.template(),
     plate_motion: ti.template(),
     fparams: ti.template(),
     iparams: ti.template(),
@@ -350,7 +358,7 @@ def _update(
     start = 0.5 if diag[D.D_STEPS] == 0.0 else 1.0  # central difference from rest: half a step first
     contact_mass = fparams[F_CONTACT_MASS]
     _mode_residuals(
-        n_mode, mode_entry_start, mode_entry_dof, mode_entry_weight, mode_state, node_r, node_contact_k, contact_mass
+        n_mode, mode_entry_start, mode_entry_slot, node_mode_weight, mode_state, node_r, node_contact_k, contact_mass
     )
     if mode == DAMP_ADAPTIVE:
         # Rayleigh quotient of the current motion: r(n) - r(n-1) = -K v(n-1/2) dt, so
@@ -423,6 +431,25 @@ def _update(
     ke = 0.0
     ke_mid = 0.0
     ref2 = 0.0
+    for j in range(n_mode):
+        # coarse modes (relaxation only): the same update for q; the node loop below adds
+        # Phi dq to u
+        st = mode_state[j]
+        st[MODE_DU] = 0.0
+        im = st[MODE_INV_MASS]
+        if im > 0.0:
+            g = st[MODE_G]
+            q_old = st[MODE_V]
+            q = ((2.0 - cd) * q_old + 2.0 * start * dt * g * im) / (2.0 + cd)
+            if ti.math.isnan(q) or ti.math.isinf(q):
+                diag[D.D_NONFINITE] = (mode_entry_slot[mode_entry_start[j]] >> (NODE_MODES_LOG2 + 1)) + 1
+            else:
+                ke += 0.5 * q * q / im
+                ke_mid += 0.5 * q_old * q / im
+                st[MODE_V] = q
+                st[MODE_R] = g
+                st[MODE_DU] = dt * q
+        mode_state[j] = st
     for i in range(n_node):
         im = node_inv_mass[i]
         need = contact_mass * node_contact_k[i]
@@ -453,31 +480,21 @@ def _update(
                 diag[D.D_REACT + 2 * grp + k] += -r[k]
                 ref2 += r[k] * r[k]
         u = node_u[i] + dt * v
+        if n_mode > 0:
+            # u += Phi dq as a gather over the node's modes (at most NODE_MODES per component,
+            # ascending: the sums a scatter mode by mode would form, but no atomics in parallel)
+            for k in ti.static(range(2)):
+                for s in ti.static(range(NODE_MODES)):
+                    slot = (2 * i + k) * NODE_MODES + s
+                    m = node_mode[slot]
+                    if m >= 0:
+                        u[k] += mode_state[m][MODE_DU] * node_mode_weight[slot]
         if not (ti.math.isinf(u).any() or ti.math.isnan(u).any() or ti.math.isnan(r).any()):
             node_v[i] = v
             node_u[i] = u
         else:
             diag[D.D_NONFINITE] = i + 1
         node_r_prev[i] = r
-    for j in range(n_mode):
-        # coarse modes (relaxation only): the same update for q, then u += dt Phi q'
-        st = mode_state[j]
-        im = st[MODE_INV_MASS]
-        if im <= 0.0:
-            continue
-        g = st[MODE_G]
-        q_old = st[MODE_V]
-        q = ((2.0 - cd) * q_old + 2.0 * start * dt * g * im) / (2.0 + cd)
-        if ti.math.isnan(q) or ti.math.isinf(q):
-            diag[D.D_NONFINITE] = mode_entry_dof[mode_entry_start[j]] // 2 + 1
-        else:
-            ke += 0.5 * q * q / im
-            ke_mid += 0.5 * q_old * q / im
-            mode_state[j][MODE_V] = q
-            mode_state[j][MODE_R] = g
-            for k in range(mode_entry_start[j], mode_entry_start[j + 1]):
-                dof = mode_entry_dof[k]
-                node_u[dof // 2][dof % 2] += dt * q * mode_entry_weight[k]
     diag[D.D_RES2] += res2
     diag[D.D_KE] += ke
     diag[D.D_KE_MID] += ke_mid
@@ -534,9 +551,10 @@ def advance(
     node_contact_k: nd,
     node_contact_mass: nd,
     mode_entry_start: nd,
-    mode_entry_dof: nd,
-    mode_entry_weight: nd,
+    mode_entry_slot: nd,
     mode_state: nd,
+    node_mode: nd,
+    node_mode_weight: nd,
     surf_seg_nodes: nd,
     surf_seg_body: nd,
     surf_seg_offset: nd,
@@ -627,9 +645,10 @@ def advance(
                         node_contact_mass,
                         node_group,
                         mode_entry_start,
-                        mode_entry_dof,
-                        mode_entry_weight,
+                        mode_entry_slot,
                         mode_state,
+                        node_mode,
+                        node_mode_weight,
                         plate_motion,
                         fparams,
                         iparams,
@@ -705,9 +724,10 @@ def advance(
             node_contact_mass,
             node_group,
             mode_entry_start,
-            mode_entry_dof,
-            mode_entry_weight,
+            mode_entry_slot,
             mode_state,
+            node_mode,
+            node_mode_weight,
             plate_motion,
             fparams,
             iparams,
