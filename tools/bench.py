@@ -6,8 +6,10 @@
 
 Sections (every figure is the median of --repeat runs, with min and max):
   machine    the limits the step is measured against: f64 multiply-add latency (one
-             dependent chain) and scalar throughput (eight chains) in a Taichi kernel on
-             one thread, and memory copy bandwidth (NumPy) from DRAM and from cache.
+             dependent chain) and scalar throughput (16 chains) in a Taichi kernel on
+             one and two threads, a streaming loop in Taichi and NumPy (and whether
+             Taichi's code for it is SIMD), memory copy bandwidth (NumPy) from DRAM and
+             from cache.
   step       ns per element-step of the full explicit step (solids + membranes + gas +
              contact + update: `kernels.step.advance`) at the default mesh of
              scenes/single_bubble.yaml and at 1/2 and 1/4 of its element size (~4x, ~16x
@@ -225,57 +227,112 @@ def worker_compile() -> dict:
     return out
 
 
+CHAINS = 16  # independent chains: enough to hide the multiply-add latency (see the latency figure)
+TASKS = 4096  # parallel tasks of the two-thread throughput
+
+
 def worker_machine(repeat: int) -> dict:
+    """What one and two threads of this machine give to Taichi code: the latency of a dependent
+    f64 multiply-add, the throughput of CHAINS independent chains on one thread and on two, a
+    streaming loop o[i] += a[i] b[i] in Taichi and in NumPy (whether Taichi's code is SIMD: the
+    vector instructions in its optimised LLVM IR are counted), and memory copy bandwidth.
+    fast_math is off here, so that LLVM can neither fuse nor reassociate the chains (with it, a
+    chain of constants was folded into fewer, faster operations); the coefficients are runtime
+    values for the same reason."""
     import taichi as ti
 
-    ti.init(arch=ti.cpu, cpu_max_num_threads=1, default_fp=ti.f64, log_level=ti.ERROR)
+    ir_dir = tempfile.mkdtemp(prefix="tisim-bench-ir-")
+    os.chdir(ir_dir)  # Taichi writes the optimised IR files to the working folder
+    ti.init(
+        arch=ti.cpu,
+        cpu_max_num_threads=2,
+        default_fp=ti.f64,
+        log_level=ti.ERROR,
+        fast_math=False,
+        offline_cache=False,
+        print_kernel_llvm_ir_optimized=True,
+    )
 
-    def chain(n, out):
-        x = 1.0
+    def chain(n, c, out):
+        x = c[2]
         ti.loop_config(serialize=True)
         for _ in range(n):
-            x = x * 0.999999 + 1e-7
+            x = x * c[0] + c[1]
         out[0] = x
 
-    def chains(n, out):
-        a0, a1, a2, a3, a4, a5, a6, a7 = 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0
+    def chains(n_tasks, n, c, out):
+        # the outer loop is parallel, but Taichi runs a range of a few hundred iterations or
+        # fewer on one thread (measured: 256 on one, 1,000 on two): one task for one thread,
+        # TASKS for two
+        for t in range(n_tasks):
+            a = ti.Vector([c[2] + 0.01 * k + 1e-3 * t for k in ti.static(range(CHAINS))])
+            for _ in range(n):
+                a = a * c[0] + c[1]
+            out[t] = a.sum()
+
+    def stream(n_rep, a, b, o):
         ti.loop_config(serialize=True)
-        for _ in range(n):
-            a0, a1, a2, a3 = a0 * 0.999999 + 1e-7, a1 * 0.999998 + 1e-7, a2 * 0.999997 + 1e-7, a3 * 0.999996 + 1e-7
-            a4, a5, a6, a7 = a4 * 0.999995 + 1e-7, a5 * 0.999994 + 1e-7, a6 * 0.999993 + 1e-7, a7 * 0.999992 + 1e-7
-        out[0] = a0 + a1 + a2 + a3 + a4 + a5 + a6 + a7
+        for _ in range(n_rep):
+            for i in range(o.shape[0]):
+                o[i] += a[i] * b[i]
 
     # annotations as objects: this module's `from __future__ import annotations` makes them strings
-    for fn in (chain, chains):
-        fn.__annotations__ = {"n": ti.i32, "out": ti.types.ndarray()}
-    chain, chains = ti.kernel(chain), ti.kernel(chains)
+    arr = ti.types.ndarray()
+    chain.__annotations__ = {"n": ti.i32, "c": arr, "out": arr}
+    chains.__annotations__ = {"n_tasks": ti.i32, "n": ti.i32, "c": arr, "out": arr}
+    stream.__annotations__ = {"n_rep": ti.i32, "a": arr, "b": arr, "o": arr}
+    chain, chains, stream = ti.kernel(chain), ti.kernel(chains), ti.kernel(stream)
 
-    n = 50_000_000
-    out = np.zeros(1)
-    chain(10, out)
-    chains(10, out)
-    lat, thr = [], []
+    n = 96 * 2**20  # multiply-adds per throughput run
+    coef = np.array([0.999999, 1e-7, 1.0])
+    out = np.zeros(TASKS)
+    m = 4096  # three arrays of 32 KiB: in cache
+    rng = np.random.default_rng(0)
+    a, b, o = rng.random(m), rng.random(m), np.zeros(m)
+    a_t, b_t, o_t = (ti.ndarray(ti.f64, m) for _ in range(3))
+    for arr_t, arr_np in ((a_t, a), (b_t, b), (o_t, o)):
+        arr_t.from_numpy(arr_np)
+    chain(10, coef, out)
+    chains(1, 10, coef, out)
+    stream(1, a_t, b_t, o_t)
+    ti.sync()
+    vector_ops = sum(f.read_text().count("x double>") for f in Path(ir_dir).glob("*.ll") if "@stream_" in f.read_text())
+
+    def timed(fn) -> float:
+        t0 = time.perf_counter()
+        fn()
+        ti.sync()
+        return time.perf_counter() - t0
+
+    lat, thr1, thr2, st_ti, st_np = [], [], [], [], []
+    reps = 20_000
     for _ in range(repeat):
+        lat.append(timed(lambda: chain(n, coef, out)) / n * 1e9)
+        thr1.append(2 * n / timed(lambda: chains(1, n // CHAINS, coef, out)) / 1e9)
+        thr2.append(2 * n / timed(lambda: chains(TASKS, n // (CHAINS * TASKS), coef, out)) / 1e9)
+        st_ti.append(timed(lambda: stream(reps, a_t, b_t, o_t)) / (reps * m) * 1e9)
         t0 = time.perf_counter()
-        chain(n, out)
-        lat.append((time.perf_counter() - t0) / n * 1e9)
-        t0 = time.perf_counter()
-        chains(n // 8, out)
-        thr.append(2 * 8 * (n // 8) / (time.perf_counter() - t0) / 1e9)
+        for _ in range(reps):
+            o += a * b
+        st_np.append((time.perf_counter() - t0) / (reps * m) * 1e9)
     bw = {}
-    for label, size, reps in (("dram", 50_000_000, 5), ("cache", 400_000, 2000)):
-        a, b = np.ones(size), np.empty(size)
-        np.copyto(b, a)
+    for label, size, copies in (("dram", 50_000_000, 5), ("cache", 400_000, 2000)):
+        src, dst = np.ones(size), np.empty(size)
+        np.copyto(dst, src)
         runs = []
         for _ in range(repeat):
             t0 = time.perf_counter()
-            for _ in range(reps):
-                np.copyto(b, a)
-            runs.append(2 * a.nbytes * reps / (time.perf_counter() - t0) / 1e9)
+            for _ in range(copies):
+                np.copyto(dst, src)
+            runs.append(2 * src.nbytes * copies / (time.perf_counter() - t0) / 1e9)
         bw[label] = stats(runs)
     return {
-        "fma_latency_ns": stats(lat),
-        "scalar_gflops": stats(thr),
+        "madd_latency_ns": stats(lat),
+        "scalar_gflops_1_thread": stats(thr1),
+        "scalar_gflops_2_threads": stats(thr2),
+        "stream_taichi_ns_per_element": stats(st_ti),
+        "stream_numpy_ns_per_element": stats(st_np),
+        "stream_taichi_vector_ir_ops": vector_ops,
         "copy_bandwidth_dram_GBs": bw["dram"],
         "copy_bandwidth_cache_GBs": bw["cache"],
         "cache_array_bytes": 2 * 400_000 * 8,
@@ -406,9 +463,18 @@ def table(res: dict) -> str:
     if "machine" in res:
         r = res["machine"]
         lines.append(
-            f"machine: f64 multiply-add latency {fmt(r['fma_latency_ns'], 'ns', digits=3)}, scalar throughput "
-            f"{fmt(r['scalar_gflops'], 'GFlop/s', digits=3)}, copy bandwidth DRAM "
-            f"{fmt(r['copy_bandwidth_dram_GBs'], 'GB/s', digits=3)}, "
+            f"machine: f64 multiply-add latency {fmt(r['madd_latency_ns'], 'ns', digits=3)}; scalar throughput "
+            f"1 thread {fmt(r['scalar_gflops_1_thread'], 'GFlop/s', digits=3)}, "
+            f"2 threads {fmt(r['scalar_gflops_2_threads'], 'GFlop/s', digits=3)}"
+        )
+        lines.append(
+            f"  o[i] += a[i] b[i] in cache: Taichi {fmt(r['stream_taichi_ns_per_element'], 'ns', digits=3)} "
+            "per element "
+            f"({r['stream_taichi_vector_ir_ops']} vector operations in its IR), "
+            f"NumPy {fmt(r['stream_numpy_ns_per_element'], 'ns', digits=3)}"
+        )
+        lines.append(
+            f"  copy bandwidth DRAM {fmt(r['copy_bandwidth_dram_GBs'], 'GB/s', digits=3)}, "
             f"cache {fmt(r['copy_bandwidth_cache_GBs'], 'GB/s', digits=3)}"
         )
     if "step" in res:
