@@ -35,6 +35,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -296,7 +297,10 @@ def worker_machine(repeat: int) -> dict:
     chains(1, 10, coef, out)
     stream(1, a_t, b_t, o_t)
     ti.sync()
-    vector_ops = sum(f.read_text().count("x double>") for f in Path(ir_dir).glob("*.ll") if "@stream_" in f.read_text())
+    ir_texts = [f.read_text() for f in Path(ir_dir).glob("*.ll")]
+    vector_ops = sum(text.count("x double>") for text in ir_texts if "@stream_" in text)
+    os.chdir(ROOT)
+    shutil.rmtree(ir_dir)
 
     def timed(fn) -> float:
         t0 = time.perf_counter()
