@@ -1,11 +1,15 @@
 """Solid elements: forces are energy gradients, rigid motions are force free, homogeneous
 states are exact (patch test), no spurious zero-energy modes, no volumetric locking."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from conftest import Harness, block_model, fd_gradient
+from tisim.device import lane_layout
 from tisim.kernels import diag as D
+from tisim.kernels.solid import LANES
 from tisim.mesh.block import annulus_sector_mesh, block_boundary, block_mesh
 
 from tisim.scene import LinearElastic, MooneyRivlin, load_scene
@@ -204,3 +208,39 @@ def test_no_volumetric_locking_thick_cylinder_k_over_mu_500():
     ub = np.linalg.norm(u[sets["outer"]], axis=1).mean()
     assert radial == pytest.approx(rx_exact, rel=0.02)
     assert ub == pytest.approx(ub_exact, rel=0.02)
+
+
+def test_lane_blocks_hold_each_element_once_by_law_and_give_the_numpy_reference():
+    """The kernels take LANES elements of one law at a time (`device.lane_layout`). On a 3 x 3
+    block with a corotational top row (3 elements) over Mooney-Rivlin (6): every element is in
+    exactly one real lane, of a block of its law; the spare lanes (2 + 1) repeat an element of
+    their block; and at a large deformation the residual and energy equal the vectorised NumPy
+    element of tools/numpy_step.py, element by element (a lane paired with another element's
+    nodes, or a spare lane that wrote or counted, would show)."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+    from numpy_step import NumpyStep
+
+    X, quads = block_mesh(3 * H, 3 * H, 3, 3, distortion=0.25, seed=3)
+    layer = np.where(np.arange(len(quads)) // 3 == 2, 1, 0)
+    model = block_model(X, quads, [MR, LE], H, layer=layer)
+    t = lane_layout(model)
+    lane = t["lane_elem"]
+    assert lane.shape[1] == LANES
+    assert sorted(lane[lane >= 0]) == list(range(len(quads)))
+    law = model.material_model[model.elem_material]
+    blocks = np.where(lane >= 0, lane, -1 - lane)
+    assert np.all(law[blocks] == t["block_model"][:, None])
+    assert (lane < 0).sum() == 3
+    for b, ln in zip(*np.nonzero(lane < 0)):
+        assert -1 - lane[b, ln] in lane[b][lane[b] >= 0]  # a spare repeats a real lane of its block
+    rng = np.random.default_rng(1)
+    u = X @ rotation(0.6).T - X + 0.15 * H * rng.uniform(-1, 1, X.shape) + X @ np.array([[0.2, 0.1], [-0.05, -0.15]]).T
+    r, dg = Harness(model).residual(u)
+    r_ref = np.zeros_like(u)
+    energy = NumpyStep(model, 0.0, 0.0, 0.0, 0.0, 1.4).solids(u, r_ref)
+    scale = np.abs(r_ref).max()
+    assert scale > 1.0
+    np.testing.assert_allclose(r, r_ref, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(dg[D.D_SE], energy, rtol=1e-12)

@@ -14,6 +14,7 @@ import taichi as ti
 from .kernels import diag as D
 from .kernels import step as K
 from .kernels.contact import N_KINDS
+from .kernels.solid import LANES
 from .model import Model
 
 # float arrays whose last axis is a small vector in the kernels
@@ -25,9 +26,11 @@ _VECTOR = {
     "node_r_prev",
     "node_inv_mass",
     "slot_force",
-    "elem_grad",
-    "elem_dX",
-    "material_params",
+    "lane_grad",
+    "lane_weight",
+    "lane_dX",
+    "lane_area0",
+    "lane_params",
     "hinge_rest",
     "cell_origin",
     "group_params",
@@ -43,13 +46,6 @@ _MODEL_ARRAYS = (
     "node_slot_start",
     "node_slot_index",
     "elem_nodes",
-    "elem_material",
-    "elem_grad",
-    "elem_weight",
-    "elem_dX",
-    "elem_area0",
-    "material_model",
-    "material_params",
     "seg_nodes",
     "seg_rest_length",
     "seg_tension_coeff",
@@ -83,6 +79,37 @@ _ALWAYS_F64 = {
     "node_normal",
     "plate_motion",
 }  # geometry; material math stays in the working precision
+
+
+def lane_layout(model: Model) -> dict:
+    """The solid elements as the kernels take them (`kernels.solid`): grouped by law into blocks
+    of LANES, lane_elem[b, l] the element in lane l of block b (-1 - e in a block's spare lanes,
+    which repeat its last element), block_model[b] the block's law, and each per-element array
+    with the lanes as its last axis (lane_grad[b, g, a, j, l] = elem_grad[e, g, a, j], ...;
+    lane_params: the material's first three parameters)."""
+    law = model.material_model[model.elem_material]
+    lane_elem, block_model = [np.zeros((0, LANES), np.int64)], [np.zeros(0, np.int64)]
+    for m in np.unique(law):
+        elems = np.flatnonzero(law == m)
+        n_blocks = -(-len(elems) // LANES)
+        spare = np.full(n_blocks * LANES - len(elems), -1 - elems[-1])
+        lane_elem.append(np.concatenate([elems, spare]).reshape(n_blocks, LANES))
+        block_model.append(np.full(n_blocks, m))
+    lane_elem = np.concatenate(lane_elem)
+    src = np.where(lane_elem >= 0, lane_elem, -1 - lane_elem)
+
+    def lanes(a: np.ndarray) -> np.ndarray:  # (E, ...) -> (blocks, ..., LANES)
+        return np.moveaxis(a[src], 1, -1)
+
+    return {
+        "lane_elem": lane_elem,
+        "block_model": np.concatenate(block_model),
+        "lane_grad": lanes(model.elem_grad),
+        "lane_weight": lanes(model.elem_weight),
+        "lane_dX": lanes(model.elem_dX),
+        "lane_area0": lanes(model.elem_area0),
+        "lane_params": lanes(model.material_params[model.elem_material][:, :3]),
+    }
 
 
 def node_mode_tables(n_nodes: int, start: np.ndarray, dof: np.ndarray, weight: np.ndarray) -> dict:
@@ -126,6 +153,8 @@ class DeviceArrays:
         self._signatures: dict = {}
         for name in _MODEL_ARRAYS:
             self.put(name, getattr(model, name))
+        for name, value in lane_layout(model).items():
+            self.put(name, value)
         n, e, c, p = model.n_nodes, model.n_elems, model.n_cells, len(model.slave_node)
         for name in ("node_u", "node_v", "node_r", "node_r_prev", "node_inv_mass"):
             self.put(name, np.zeros((n, 2)))

@@ -1,4 +1,4 @@
-"""Four-node plane-strain quads: forces, energy and a stiffness bound.
+"""Four-node plane-strain quads, LANES elements at a time: forces, energy and a stiffness bound.
 
 Formulation (selective integration, "Q1P0"/mean dilatation): the isochoric
 Mooney-Rivlin part and the whole corotational law are integrated at 2x2 Gauss
@@ -17,119 +17,150 @@ Nonlinear Solid Mechanics, 2000, sec. 6.10): per term i and Gauss point,
     a_i = exp(-dt / tau_i), b_i = g_i exp(-dt / (2 tau_i)),
 and S = S_iso + sum_i Q_i, so g_i is the term's modulus relative to the long-term
 (quasi-static) one. The in-plane block suffices in plane strain (S13 = S23 = 0).
+
+Lanes: Taichi does not vectorise across loop iterations (docs/performance.md), so the kernels
+take LANES elements of one law at a time and every quantity is a LANES-vector, one element
+per lane: independent work in every operation, which LLVM packs into SIMD instructions and
+the CPU overlaps (the element costs 56 instead of 93 ns at 32,096 elements, one thread).
+`device.lane_layout` groups the elements by law into blocks: lane_grad[b, g, a, j][ln] is
+dN_a/dX_j at Gauss point g of the element in lane ln of block b, and so on. A block's spare
+lanes repeat one of its elements (lane_elem = -1 - e): computed, never written.
 """
 
 import taichi as ti
 from taichi.lang import impl
 
-from .constitutive import (
-    MODEL_MOONEY_RIVLIN,
-    corotational,
-    inv_cbrt,
-    mooney_rivlin_isochoric_at,
-)
+from .constitutive import MODEL_MOONEY_RIVLIN, corotational, inv_cbrt, mooney_rivlin_isochoric
 from .diag import D_BAD_ELEM, D_SE
 
-
-@ti.func
-def _element_displacements(e, node_u: ti.template(), elem_nodes: ti.template()):
-    """Corner displacements relative to corner 0. node_u is always f64; the differences are
-    formed in f64 and only then rounded to the working precision, so f32 runs keep the
-    element-scale resolution (sum of gradients is zero: the shift does not change F)."""
-    U = ti.Matrix.zero(float, 4, 2)
-    u0 = node_u[elem_nodes[e, 0]]
-    for a in ti.static(range(1, 4)):
-        ua = ti.cast(node_u[elem_nodes[e, a]] - u0, float)
-        U[a, 0] = ua[0]
-        U[a, 1] = ua[1]
-    return U
-
-
-@ti.func
-def _current_corners(e, U, elem_dX: ti.template()):
-    """Corner positions relative to corner 0."""
-    Xc = ti.Matrix.zero(float, 4, 2)
-    for a in ti.static(range(4)):
-        d = elem_dX[e, a]
-        Xc[a, 0] = d[0] + U[a, 0]
-        Xc[a, 1] = d[1] + U[a, 1]
-    return Xc
-
-
-@ti.func
-def _area_and_gradient(Xc):
-    """Shoelace area of the quad and dA/dx_a as a 4x2 matrix."""
-    A = 0.0
-    G = ti.Matrix.zero(float, 4, 2)
-    for a in ti.static(range(4)):
-        b = (a + 1) % 4
-        p = (a + 3) % 4
-        A += 0.5 * (Xc[a, 0] * Xc[b, 1] - Xc[b, 0] * Xc[a, 1])
-        G[a, 0] = 0.5 * (Xc[b, 1] - Xc[p, 1])
-        G[a, 1] = 0.5 * (Xc[p, 0] - Xc[b, 0])
-    return A, G
-
-
-@ti.func
-def _area_change(e, U, elem_dX: ti.template()):
-    """A - A0 of the quad from the reference corners and the corner displacements (exact)."""
-    dA = 0.0
-    for a in ti.static(range(4)):
-        b = (a + 1) % 4
-        X = elem_dX[e, a]
-        Xb = elem_dX[e, b]
-        dA += 0.5 * (
-            X[0] * U[b, 1] + U[a, 0] * Xb[1] + U[a, 0] * U[b, 1] - Xb[0] * U[a, 1] - U[b, 0] * X[1] - U[b, 0] * U[a, 1]
-        )
-    return dA
-
-
-@ti.func
-def _gauss_H(e, g, U, elem_grad: ti.template()):
-    """Displacement gradient du/dX at Gauss point g (F = I + H)."""
-    H = ti.Matrix.zero(float, 2, 2)
-    for a in ti.static(range(4)):
-        gr = elem_grad[e, g, a]
-        for i in ti.static(range(2)):
-            for j in ti.static(range(2)):
-                H[i, j] += U[a, i] * gr[j]
-    return H
-
+LANES = 4
 
 VISCO_OFF, VISCO_STEP, VISCO_INIT = 0, 1, 2
 
 
 @ti.func
-def _viscous_stress(
-    e, g, F, P, n_terms, mode, elem_visc_S: ti.template(), elem_visc_Q: ti.template(), visc_coeff: ti.template()
-):
-    """First Piola-Kirchhoff stress of the Prony terms, F sum_i Q_i; updates the history
-    (VISCO_STEP) or starts it at rest with Q = 0 (VISCO_INIT)."""
-    S = F.inverse() @ P
-    s = ti.Vector([S[0, 0], 0.5 * (S[0, 1] + S[1, 0]), S[1, 1]])
-    ds = s - elem_visc_S[e, g]
-    q_sum = ti.Vector.zero(float, 3)
-    for t in range(n_terms):
-        q = ti.Vector.zero(float, 3)
-        if mode == VISCO_STEP:
-            q = visc_coeff[t][0] * elem_visc_Q[e, g, t] + visc_coeff[t][1] * ds
-        elem_visc_Q[e, g, t] = q
-        q_sum += q
-    elem_visc_S[e, g] = s
-    Q = ti.Matrix([[q_sum[0], q_sum[1]], [q_sum[1], q_sum[2]]])
-    return F @ Q
+def _splat(x):
+    """x in every lane (the working precision: a vector type made at import would fix f32)."""
+    return ti.Vector([x for _ in ti.static(range(LANES))], dt=float)
 
 
 @ti.func
-def _element_force(
-    e,
-    U,
-    model,
-    prm,
-    elem_grad: ti.template(),
-    elem_weight: ti.template(),
-    elem_dX: ti.template(),
-    elem_area0: ti.template(),
+def _lane_elements(b, lane_elem: ti.template()):
+    """The element in each lane of block b (a spare lane's too)."""
+    return [ti.select(lane_elem[b, ln] >= 0, lane_elem[b, ln], -1 - lane_elem[b, ln]) for ln in ti.static(range(LANES))]
+
+
+@ti.func
+def _corner(elems: ti.template(), a: ti.template(), i: ti.template(), node_u: ti.template(), elem_nodes: ti.template()):
+    """Component i of corner a's displacement relative to corner 0, per lane. node_u is always
+    f64; the difference is formed in f64 and only then rounded to the working precision, so f32
+    runs keep the element-scale resolution (sum of gradients is zero: the shift does not change F)."""
+    return ti.Vector(
+        [
+            ti.cast(node_u[elem_nodes[elems[ln], a]][i] - node_u[elem_nodes[elems[ln], 0]][i], float)
+            for ln in ti.static(range(LANES))
+        ]
+    )
+
+
+@ti.func
+def _corner_at(
+    elems: ti.template(),
+    a: ti.template(),
+    i: ti.template(),
+    node_u: ti.template(),
+    node_v: ti.template(),
+    elem_nodes: ti.template(),
+    beta,
+):
+    """`_corner` at u + beta v."""
+    d = _corner(elems, a, i, node_u, elem_nodes)
+    if beta > 0.0:
+        d += beta * _corner(elems, a, i, node_v, elem_nodes)
+    return d
+
+
+@ti.func
+def _corners(elems: ti.template(), node_u: ti.template(), node_v: ti.template(), elem_nodes: ti.template(), beta):
+    """Corner displacements U[a][i] relative to corner 0 (U[0] = 0), at u + beta v."""
+    return [[_splat(0.0), _splat(0.0)]] + [
+        [_corner_at(elems, a, i, node_u, node_v, elem_nodes, beta) for i in ti.static(range(2))]
+        for a in ti.static(range(1, 4))
+    ]
+
+
+@ti.func
+def _history_S(elem_visc_S: ti.template(), elems: ti.template(), g: ti.template(), k: ti.template()):
+    """Component k of S_iso at Gauss point g in the viscous history, per lane."""
+    return ti.Vector([elem_visc_S[elems[ln], g][k] for ln in ti.static(range(LANES))])
+
+
+@ti.func
+def _history_Q(elem_visc_Q: ti.template(), elems: ti.template(), g: ti.template(), t, k: ti.template()):
+    """Component k of Prony term t's Q at Gauss point g, per lane."""
+    return ti.Vector([elem_visc_Q[elems[ln], g, t][k] for ln in ti.static(range(LANES))])
+
+
+@ti.func
+def _viscous_stress(
+    elems: ti.template(),
+    real: ti.template(),
+    g: ti.template(),
+    F: ti.template(),
+    P: ti.template(),
+    n_terms,
+    mode,
+    elem_visc_S: ti.template(),
+    elem_visc_Q: ti.template(),
+    visc_coeff: ti.template(),
+):
+    """First Piola-Kirchhoff stress of the Prony terms, F sum_i Q_i (components 00, 01, 10, 11);
+    updates the history of the real lanes (VISCO_STEP) or starts it at rest with Q = 0
+    (VISCO_INIT)."""
+    inv_j = 1.0 / (F[0] * F[3] - F[1] * F[2])  # F^-1 = [[F11, -F01], [-F10, F00]] / J
+    S00 = inv_j * (F[3] * P[0] - F[1] * P[2])
+    S01 = inv_j * (F[3] * P[1] - F[1] * P[3])
+    S10 = inv_j * (F[0] * P[2] - F[2] * P[0])
+    S11 = inv_j * (F[0] * P[3] - F[2] * P[1])
+    s = [S00, 0.5 * (S01 + S10), S11]
+    ds = [s[k] - _history_S(elem_visc_S, elems, g, k) for k in ti.static(range(3))]
+    q0 = _splat(0.0)
+    q1 = _splat(0.0)
+    q2 = _splat(0.0)
+    for t in range(n_terms):
+        a_t, b_t = visc_coeff[t][0], visc_coeff[t][1]
+        qa = _splat(0.0)
+        qb = _splat(0.0)
+        qc = _splat(0.0)
+        if mode == VISCO_STEP:
+            qa = a_t * _history_Q(elem_visc_Q, elems, g, t, 0) + b_t * ds[0]
+            qb = a_t * _history_Q(elem_visc_Q, elems, g, t, 1) + b_t * ds[1]
+            qc = a_t * _history_Q(elem_visc_Q, elems, g, t, 2) + b_t * ds[2]
+        for ln in ti.static(range(LANES)):
+            if real[ln]:
+                elem_visc_Q[elems[ln], g, t] = ti.Vector([qa[ln], qb[ln], qc[ln]])
+        q0 += qa
+        q1 += qb
+        q2 += qc
+    for ln in ti.static(range(LANES)):
+        if real[ln]:
+            elem_visc_S[elems[ln], g] = ti.Vector([s[0][ln], s[1][ln], s[2][ln]])
+    return F[0] * q0 + F[1] * q1, F[0] * q1 + F[1] * q2, F[2] * q0 + F[3] * q1, F[2] * q1 + F[3] * q2
+
+
+@ti.func
+def _element_forces(
+    b,
+    elems: ti.template(),
+    real: ti.template(),
+    U: ti.template(),
+    f: ti.template(),
+    law,
+    lane_grad: ti.template(),
+    lane_weight: ti.template(),
+    lane_dX: ti.template(),
+    lane_area0: ti.template(),
+    lane_params: ti.template(),
     visc_terms,
     visc_mode,
     elem_visc_S: ti.template(),
@@ -137,62 +168,98 @@ def _element_force(
     visc_coeff: ti.template(),
     viscous: ti.template(),
 ):
-    """Internal force of element e on its corners (4x2, f_int = dW/du) for corner displacements U,
-    its strain energy (J/m), the smallest Gauss-point J and the mean volume ratio Jbar. `viscous`
-    (compile time) compiles the Prony terms in: the relaxation never needs them, and their four
-    unrolled copies are a third of the step kernel's compile time."""
-    f = ti.Matrix.zero(float, 4, 2)
-    W = 0.0
-    Hs = [_gauss_H(e, g, U, elem_grad) for g in ti.static(range(4))]
-    Fs = [ti.Matrix.identity(float, 2) + Hs[g] for g in ti.static(range(4))]
-    jv = ti.Vector([Fs[g].determinant() for g in ti.static(range(4))])
-    min_j = ti.min(ti.min(jv[0], jv[1]), ti.min(jv[2], jv[3]))
-    # the cube roots of the four Gauss points as one vector: four independent chains
-    # (one after the other they are latency-bound, ~35 ns each)
-    jm13 = inv_cbrt(ti.max(jv, 1e-3)) if model == MODEL_MOONEY_RIVLIN else ti.Vector.one(float, 4)
+    """Adds the internal force of block b's elements on their corners (f_int = dW/du) for corner
+    displacements U to f[a][i]; returns their strain energy (J/m), smallest Gauss-point J and
+    Jbar - 1. `viscous` (compile time) compiles the Prony terms in: the relaxation never needs
+    them, and they are a third of the step kernel's compile time."""
+    p0 = lane_params[b, 0]
+    p1 = lane_params[b, 1]
+    W = _splat(0.0)
+    min_j = _splat(1e30)
     for g in ti.static(range(4)):
-        P = ti.Matrix.zero(float, 2, 2)
-        wg = 0.0
-        if jv[g] > 0.0:
-            if model == MODEL_MOONEY_RIVLIN:
-                P, wg = mooney_rivlin_isochoric_at(Fs[g], jv[g], jm13[g], prm[0], prm[1])
-                if ti.static(viscous):
-                    if visc_mode != VISCO_OFF:
-                        P += _viscous_stress(
-                            e, g, Fs[g], P, visc_terms, visc_mode, elem_visc_S, elem_visc_Q, visc_coeff
-                        )
-            else:
-                P, wg = corotational(Hs[g], prm[0], prm[1])
-        w = elem_weight[e, g]
+        grad = [[lane_grad[b, g, a, 0], lane_grad[b, g, a, 1]] for a in ti.static(range(4))]
+        H = [[_splat(0.0), _splat(0.0)], [_splat(0.0), _splat(0.0)]]
+        for a in ti.static(range(4)):
+            for i in ti.static(range(2)):
+                for j in ti.static(range(2)):
+                    H[i][j] += U[a][i] * grad[a][j]
+        F = [1.0 + H[0][0], H[0][1], H[1][0], 1.0 + H[1][1]]
+        J = F[0] * F[3] - F[1] * F[2]
+        min_j = ti.min(min_j, J)
+        P00 = _splat(0.0)
+        P01 = _splat(0.0)
+        P10 = _splat(0.0)
+        P11 = _splat(0.0)
+        wg = _splat(0.0)
+        if law == MODEL_MOONEY_RIVLIN:
+            jm13 = inv_cbrt(ti.max(J, 1e-3))  # the lanes are independent chains
+            P00, P01, P10, P11, wg = mooney_rivlin_isochoric(F[0], F[1], F[2], F[3], J, jm13, p0, p1)
+            if ti.static(viscous):
+                if visc_mode != VISCO_OFF:
+                    v00, v01, v10, v11 = _viscous_stress(
+                        elems,
+                        real,
+                        g,
+                        F,
+                        [P00, P01, P10, P11],
+                        visc_terms,
+                        visc_mode,
+                        elem_visc_S,
+                        elem_visc_Q,
+                        visc_coeff,
+                    )
+                    P00 += v00
+                    P01 += v01
+                    P10 += v10
+                    P11 += v11
+        else:
+            P00, P01, P10, P11, wg = corotational(H[0][0], H[0][1], H[1][0], H[1][1], p0, p1)
+        # a Gauss point turned inside out contributes nothing (the element is reported bad)
+        w = ti.select(J > 0.0, lane_weight[b, g], 0.0)
         W += w * wg
         for a in ti.static(range(4)):
-            gr = elem_grad[e, g, a]
-            for i in ti.static(range(2)):
-                f[a, i] += w * (P[i, 0] * gr[0] + P[i, 1] * gr[1])
-    Xc = _current_corners(e, U, elem_dX)
-    A, dA = _area_and_gradient(Xc)
-    a0 = elem_area0[e]
-    ev = _area_change(e, U, elem_dX) / a0  # Jbar - 1 without cancellation
-    if model == MODEL_MOONEY_RIVLIN:
-        k_bulk = prm[2]
-        f += k_bulk * ev * dA
-        W += 0.5 * a0 * k_bulk * ev * ev
-    return f, W, min_j, 1.0 + ev
+            f[a][0] += w * (P00 * grad[a][0] + P01 * grad[a][1])
+            f[a][1] += w * (P10 * grad[a][0] + P11 * grad[a][1])
+    # mean dilatation: A - A0 exactly from the reference corners and U, dA/dx_a from the
+    # current corners (shoelace)
+    X = [[lane_dX[b, a, 0], lane_dX[b, a, 1]] for a in ti.static(range(4))]
+    dA = _splat(0.0)
+    for a in ti.static(range(4)):
+        n = ti.static((a + 1) % 4)
+        dA += 0.5 * (
+            X[a][0] * U[n][1]
+            + U[a][0] * X[n][1]
+            + U[a][0] * U[n][1]
+            - X[n][0] * U[a][1]
+            - U[n][0] * X[a][1]
+            - U[n][0] * U[a][1]
+        )
+    a0 = lane_area0[b]
+    ev = dA / a0  # Jbar - 1 without cancellation
+    if law == MODEL_MOONEY_RIVLIN:
+        kev = lane_params[b, 2] * ev
+        for a in ti.static(range(4)):
+            n = ti.static((a + 1) % 4)
+            p = ti.static((a + 3) % 4)
+            f[a][0] += kev * 0.5 * ((X[n][1] + U[n][1]) - (X[p][1] + U[p][1]))
+            f[a][1] += kev * 0.5 * ((X[p][0] + U[p][0]) - (X[n][0] + U[n][0]))
+        W += 0.5 * a0 * kev * ev
+    return W, min_j, ev
 
 
 @ti.func
 def solid_forces(
-    n_elem,
+    n_block,
     node_u: ti.template(),
     elem_nodes: ti.template(),
-    elem_material: ti.template(),
-    elem_grad: ti.template(),
-    elem_weight: ti.template(),
-    elem_dX: ti.template(),
-    elem_area0: ti.template(),
+    lane_elem: ti.template(),
+    block_model: ti.template(),
+    lane_grad: ti.template(),
+    lane_weight: ti.template(),
+    lane_dX: ti.template(),
+    lane_area0: ti.template(),
+    lane_params: ti.template(),
     elem_J: ti.template(),
-    material_model: ti.template(),
-    material_params: ti.template(),
     slot_force: ti.template(),
     diag: ti.template(),
     node_v: ti.template(),
@@ -205,20 +272,23 @@ def solid_forces(
     viscous: ti.template(),
 ):
     energy = 0.0  # local sum (a reduction), written to diag once
-    for e in range(n_elem):
-        U = _element_displacements(e, node_u, elem_nodes)
-        if beta > 0.0:
-            U += beta * _element_displacements(e, node_v, elem_nodes)
-        m = elem_material[e]
-        f, W, min_j, jbar = _element_force(
-            e,
+    for b in range(n_block):
+        elems = _lane_elements(b, lane_elem)
+        real = [lane_elem[b, ln] >= 0 for ln in ti.static(range(LANES))]
+        U = _corners(elems, node_u, node_v, elem_nodes, beta)
+        f = [[_splat(0.0), _splat(0.0)] for _a in ti.static(range(4))]
+        W, min_j, ev = _element_forces(
+            b,
+            elems,
+            real,
             U,
-            material_model[m],
-            material_params[m],
-            elem_grad,
-            elem_weight,
-            elem_dX,
-            elem_area0,
+            f,
+            block_model[b],
+            lane_grad,
+            lane_weight,
+            lane_dX,
+            lane_area0,
+            lane_params,
             visc_terms,
             visc_mode,
             elem_visc_S,
@@ -226,27 +296,31 @@ def solid_forces(
             visc_coeff,
             viscous,
         )
-        elem_J[e] = jbar
-        if ti.min(min_j, jbar) <= 0.0:
-            diag[D_BAD_ELEM] = e + 1
-        energy += W
-        for a in ti.static(range(4)):
-            slot_force[4 * e + a] = -ti.Vector([f[a, 0], f[a, 1]])
+        for ln in ti.static(range(LANES)):
+            if real[ln]:
+                e = elems[ln]
+                jbar = 1.0 + ev[ln]
+                elem_J[e] = jbar
+                if ti.min(min_j[ln], jbar) <= 0.0:
+                    diag[D_BAD_ELEM] = e + 1
+                energy += W[ln]
+                for a in ti.static(range(4)):
+                    slot_force[4 * e + a] = -ti.Vector([f[a][0][ln], f[a][1][ln]])
     diag[D_SE] += energy
 
 
 @ti.func
 def solid_stiffness_bound(
-    n_elem,
+    n_block,
     node_u: ti.template(),
     elem_nodes: ti.template(),
-    elem_material: ti.template(),
-    elem_grad: ti.template(),
-    elem_weight: ti.template(),
-    elem_dX: ti.template(),
-    elem_area0: ti.template(),
-    material_model: ti.template(),
-    material_params: ti.template(),
+    lane_elem: ti.template(),
+    block_model: ti.template(),
+    lane_grad: ti.template(),
+    lane_weight: ti.template(),
+    lane_dX: ti.template(),
+    lane_area0: ti.template(),
+    lane_params: ti.template(),
     elem_visc_S: ti.template(),
     elem_visc_Q: ti.template(),
     visc_coeff: ti.template(),
@@ -262,33 +336,35 @@ def solid_stiffness_bound(
     goes to elem_tangent[e, 2a + i, 2b + j] (for the coarse modes' masses, `tisim.coarse`)."""
     rel = ti.static(1e-3 if impl.get_runtime().default_fp == ti.f32 else 1e-6)
     ti.loop_config(serialize=True)
-    for e in range(n_elem):
-        U = _element_displacements(e, node_u, elem_nodes)
-        m = elem_material[e]
-        model = material_model[m]
-        prm = material_params[m]
-        h = rel * ti.sqrt(ti.abs(elem_area0[e]))
-        row = ti.Matrix.zero(float, 4, 2)
+    for b in range(n_block):
+        elems = _lane_elements(b, lane_elem)
+        real = [lane_elem[b, ln] >= 0 for ln in ti.static(range(LANES))]
+        U = _corners(elems, node_u, node_u, elem_nodes, 0.0)
+        h = rel * ti.sqrt(ti.abs(lane_area0[b]))
+        row = ti.Matrix.zero(float, 8, LANES)  # row sums of |K_e|, row 2a + i
         for c in range(8):
             # one column of K_e: (f(U + h e_c) - f(U - h e_c)) / 2h, the two evaluations in one
             # loop so that the element force is compiled once
-            col = ti.Matrix.zero(float, 4, 2)
+            col = ti.Matrix.zero(float, 8, LANES)
             for side in range(2):
-                sign = 1.0 - 2.0 * side
-                dU = ti.Matrix.zero(float, 4, 2)
-                for a in ti.static(range(4)):
-                    for i in ti.static(range(2)):
-                        if c == 2 * a + i:
-                            dU[a, i] = sign * h
-                f, _w, _j, _jb = _element_force(
-                    e,
-                    U + dU,
-                    model,
-                    prm,
-                    elem_grad,
-                    elem_weight,
-                    elem_dX,
-                    elem_area0,
+                step = (1.0 - 2.0 * side) * h
+                Up = [
+                    [U[a][i] + ti.cast(c == 2 * a + i, float) * step for i in ti.static(range(2))]
+                    for a in ti.static(range(4))
+                ]
+                f = [[_splat(0.0), _splat(0.0)] for _a in ti.static(range(4))]
+                _element_forces(
+                    b,
+                    elems,
+                    real,
+                    Up,
+                    f,
+                    block_model[b],
+                    lane_grad,
+                    lane_weight,
+                    lane_dX,
+                    lane_area0,
+                    lane_params,
                     0,
                     VISCO_OFF,
                     elem_visc_S,
@@ -296,11 +372,17 @@ def solid_stiffness_bound(
                     visc_coeff,
                     False,
                 )
-                col += sign * f
-            col /= 2.0 * h
-            row += ti.abs(col)
-            for a in ti.static(range(4)):
-                for i in ti.static(range(2)):
-                    elem_tangent[e, 2 * a + i, c] = col[a, i]
-        for a in ti.static(range(4)):
-            node_stiffness[elem_nodes[e, a]] += ti.max(row[a, 0], row[a, 1])
+                for a in ti.static(range(4)):
+                    for i in ti.static(range(2)):
+                        for ln in ti.static(range(LANES)):
+                            col[2 * a + i, ln] += (1.0 - 2.0 * side) * f[a][i][ln]
+            for r in ti.static(range(8)):
+                for ln in ti.static(range(LANES)):
+                    k = col[r, ln] / (2.0 * h[ln])
+                    row[r, ln] += ti.abs(k)
+                    if real[ln]:
+                        elem_tangent[elems[ln], r, c] = k
+        for ln in ti.static(range(LANES)):
+            if real[ln]:
+                for a in ti.static(range(4)):
+                    node_stiffness[elem_nodes[elems[ln], a]] += ti.max(row[2 * a, ln], row[2 * a + 1, ln])
