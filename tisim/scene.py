@@ -390,7 +390,9 @@ class Solver:
         lo_open=True,
     )
     parallel: Literal["auto", "serial", "parallel"] = _f(
-        "auto", "serial: many steps per kernel call; parallel: one launch per step"
+        "auto",
+        "serial: many steps per kernel call; parallel: one launch per step; auto: parallel from 50,000 elements "
+        "with 2 or more threads",
     )
     extrapolate: bool = _f(True, "start each increment from an extrapolation of the last converged states")
     extrapolation_order: int = _f(

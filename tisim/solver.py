@@ -34,6 +34,12 @@ from .model import Model
 from .runtime import without_ir_optimisation
 from .scene import Solver as SolverSpec
 
+# `parallel: auto` launches one parallel step at a time from this many elements with 2+ threads:
+# below, the per-step launch (~1 ms) costs more than the second thread gains (measured with the
+# lane kernels: serial 108-116 against parallel 100-125 ns per element-step at 51,330 elements,
+# 112-116 against 89-94 at 72,924; docs/performance.md)
+PARALLEL_FROM_ELEMENTS = 50_000
+
 
 def self_exclusion(s) -> int:
     """Chain distance (in segments) below which a membrane does not contact itself: near a seam
@@ -150,7 +156,7 @@ class Relaxation:
         self.model, self.dev, self.spec = model, dev, spec
         self.balance = balance
         self.last_steps = 0  # steps of the latest solve, also when it raised
-        auto_serial = model.n_elems < 20000 or spec.threads == 1
+        auto_serial = model.n_elems < PARALLEL_FROM_ELEMENTS or spec.threads == 1
         self.serial = spec.parallel == "serial" or (spec.parallel == "auto" and auto_serial)
         self.force_floor = force_floor
         self.free = ~model.node_fixed

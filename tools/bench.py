@@ -573,7 +573,7 @@ def main(argv=None) -> int:
         elif name == "compile":
             res[name] = section_compile(args.repeat)
         elif name == "curve":
-            # a run below 20,000 elements loads the serial step and the stiffness bound, not the parallel step
+            # a run below 50,000 elements loads the serial step and the stiffness bound, not the parallel step
             warm = res["compile"]["warm_serial_run_s"]["median"] if "compile" in res else None
             res[name] = section_curve(args.repeat, warm)
         elif name == "reproduce":
