@@ -45,11 +45,12 @@ def test_hats_are_a_partition_of_unity_on_the_free_fingertip_dofs():
     assert 30 < modes.n_modes < 100  # 16 x 14 mm section on a 4 mm grid, x and y
 
 
-def test_the_step_kernels_mode_tables_hold_the_same_phi_node_major_and_mode_major():
+def test_the_step_kernels_mode_tables_hold_the_same_phi_node_major_and_by_group():
     """`device.node_mode_tables`, what the step kernel reads: node-major (u += Phi dq, a gather per
     node, parallel without atomics) with each dof's modes ascending, so that it adds them in the
-    order a scatter mode by mode would (bit for bit); mode-major (Phi^T r) through the entry
-    slots. A dof in more than NODE_MODES modes is refused."""
+    order a scatter mode by mode would (bit for bit); by mode group (Phi^T r): every moved dof
+    in exactly one group, ascending there, and the group's modes those of its dofs. A dof in
+    more than NODE_MODES modes is refused."""
     m = build_model(load_scene(SCENES / "single_bubble.yaml"))
     modes = hat_modes(m, 4e-3)
     t = node_mode_tables(m.n_nodes, modes.entry_start, modes.entry_dof, modes.entry_weight)
@@ -65,10 +66,18 @@ def test_the_step_kernels_mode_tables_hold_the_same_phi_node_major_and_mode_majo
     assert np.all(used[:, :-1] | ~used[:, 1:])  # unused slots only after the used ones
     assert np.all((np.diff(node_mode, axis=1) > 0) | ~used[:, 1:])  # modes ascending
     assert used.sum(axis=1).max() == width  # the default grid fills the table somewhere
-    slot = t["mode_entry_slot"]
-    np.testing.assert_array_equal(slot // width, modes.entry_dof)
-    np.testing.assert_array_equal(t["node_mode"][slot], np.repeat(np.arange(modes.n_modes), np.diff(modes.entry_start)))
-    np.testing.assert_array_equal(t["node_mode_weight"][slot], modes.entry_weight)
+    group, group_dof = t["mode_group"], t["mode_group_dof"]
+    assert group[0, 0] == 0 and group[-1, 0] == len(group_dof) and np.all(np.diff(group[:, 0]) > 0)
+    np.testing.assert_array_equal(np.sort(group_dof), np.flatnonzero(used[:, 0]))  # each moved dof once
+    phi_by_group = np.zeros_like(phi)
+    for g in range(len(group) - 1):
+        dofs = group_dof[group[g, 0] : group[g + 1, 0]]
+        assert np.all(np.diff(dofs) > 0)
+        np.testing.assert_array_equal(node_mode[dofs], np.broadcast_to(group[g, 1:], (len(dofs), width)))
+        for s in np.flatnonzero(group[g, 1:] >= 0):
+            phi_by_group[dofs, group[g, 1 + s]] += node_weight[dofs, s]
+    np.testing.assert_array_equal(phi_by_group, phi)
+    assert len(group) - 1 < 4 * modes.n_modes  # a few groups: the kernel's group loop is serial
     with pytest.raises(ValueError, match=f"node 0 component 1 is in more than {width} modes"):
         node_mode_tables(1, np.arange(width + 2), np.ones(width + 1, int), np.ones(width + 1))
 
@@ -145,7 +154,7 @@ def test_contact_share_joins_the_modes_that_move_contact_nodes():
     augmented system is twice the plate's penalty eps l_s (its own row plus the coupling through
     the hats, which sum to 1 there); after one step every mode carries mass_safety / 4
     sum_i |Phi_ij| c_i more and each fine node in contact mass_safety / 4 c_i; before the step
-    the masses are those of the augmented rows."""
+    the masses are those of the augmented rows; the modes' residuals are Phi^T r."""
     model, _, sides = block_on_plate()
     scene = load_scene(
         {"fingertip": None, "mesh": {"element_size": H_PLATE}, "solver": {"coarse_spacing": 3 * H_PLATE}}
@@ -154,6 +163,8 @@ def test_contact_share_joins_the_modes_that_move_contact_nodes():
     u = np.zeros((model.n_nodes, 2))
     bottom = sides["bottom"]
     u[bottom, 1] = -np.linspace(-0.01, 0.02, len(bottom)) * H_PLATE
+    X = model.node_X
+    u[:, 0] = 0.01 * H_PLATE * np.sin(X[:, 0] / H_PLATE + 2.0 * X[:, 1] / H_PLATE)  # a residual at every node
     h.set_u(u)
     h.relax.reset_motion()
     h.relax.update_masses()
@@ -176,8 +187,15 @@ def test_contact_share_joins_the_modes_that_move_contact_nodes():
     assert np.all(c[~touching] == 0.0)
     contact_mass = safety / 4.0
     assert h.dev.fparams[K.F_CONTACT_MASS] == pytest.approx(contact_mass)
-    need = contact_mass * (np.abs(h.relax.coarse.phi).T @ np.repeat(c, 2))
-    after = h.dev.get("mode_state")[:, K.MODE_INV_MASS]
+    phi = h.relax.coarse.phi
+    need = contact_mass * (np.abs(phi).T @ np.repeat(c, 2))
+    state = h.dev.get("mode_state")
+    r = h.dev.get("node_r").ravel()
+    np.testing.assert_allclose(
+        state[:, K.MODE_G], phi.T @ r, rtol=1e-12, atol=1e-12 * (np.abs(phi.T) @ np.abs(r)).max()
+    )
+    np.testing.assert_allclose(state[:, K.MODE_C], np.abs(phi).T @ np.repeat(c, 2), rtol=1e-12)
+    after = state[:, K.MODE_INV_MASS]
     np.testing.assert_allclose(1.0 / after, 1.0 / before + need, rtol=1e-12)
     assert np.any(need > 0) and np.any(need == 0)
     fine_after = h.dev.get("node_inv_mass")

@@ -114,10 +114,13 @@ def lane_layout(model: Model) -> dict:
 
 def node_mode_tables(n_nodes: int, start: np.ndarray, dof: np.ndarray, weight: np.ndarray) -> dict:
     """The coarse modes' CSR entries (mode j moves dof[k] by weight[k], k in [start[j], start[j + 1]))
-    as the step kernel reads them: node-major for u += Phi dq, node_mode[(2 i + c) NODE_MODES + s]
+    as the step kernel reads them. Node-major, for u += Phi dq: node_mode[(2 i + c) NODE_MODES + s]
     the s-th mode (ascending) that moves component c of node i (-1 past the last) and
-    node_mode_weight its weight; mode-major for Phi^T r, mode_entry_slot[k] the index of entry k
-    in those tables. At most NODE_MODES modes per dof (one level of hats)."""
+    node_mode_weight its weight. By mode group, for Phi^T r: the dofs moved by the same modes
+    (a grid cell's four hats, per component), mode_group_dof[k] for k from mode_group[g, 0] to
+    mode_group[g + 1, 0], ascending, and mode_group[g, 1:] their modes (the node-major order,
+    -1 where unused; a last row closes the ranges). At most NODE_MODES modes per dof (one level
+    of hats)."""
     width = K.NODE_MODES
     dof, weight = np.asarray(dof, np.int64), np.asarray(weight, float)
     mode = np.repeat(np.arange(len(start) - 1), np.diff(start))
@@ -127,17 +130,25 @@ def node_mode_tables(n_nodes: int, start: np.ndarray, dof: np.ndarray, weight: n
     if len(rank) and rank.max() >= width:
         d = int(dof_sorted[np.argmax(rank)])
         raise ValueError(f"coarse modes: node {d // 2} component {d % 2} is in more than {width} modes")
-    slot = np.empty(len(dof), np.int64)
-    slot[order] = dof_sorted * width + rank
+    slot = dof_sorted * width + rank
     node_mode = -np.ones(2 * n_nodes * width, np.int64)
     node_weight = np.zeros(2 * n_nodes * width)
-    node_mode[slot] = mode
-    node_weight[slot] = weight
+    node_mode[slot] = mode[order]
+    node_weight[slot] = weight[order]
+    rows = node_mode.reshape(-1, width)
+    moved = np.flatnonzero(rows[:, 0] >= 0)
+    group_modes, group_of = np.unique(rows[moved], axis=0, return_inverse=True)
+    group_of = group_of.ravel()
+    group_dof = moved[np.argsort(group_of, kind="stable")]  # by group, ascending within one
+    group_start = np.concatenate([[0], np.cumsum(np.bincount(group_of, minlength=len(group_modes)))])
+    table = -np.ones((len(group_modes) + 1, 1 + width), np.int64)
+    table[:, 0] = group_start
+    table[:-1, 1:] = group_modes
     return {
-        "mode_entry_start": np.asarray(start, np.int64),
-        "mode_entry_slot": slot,
         "node_mode": node_mode,
         "node_mode_weight": node_weight,
+        "mode_group": table,
+        "mode_group_dof": group_dof,
     }
 
 

@@ -84,8 +84,9 @@ N_IPARAMS = 23
 DAMP_NONE, DAMP_ADAPTIVE, DAMP_FIXED = 0, 1, 2
 # mode_state columns (coarse modes of the relaxation, `tisim.coarse`); MODE_DU: the mode's
 # coordinate change dt q' of the latest step (0 where it did not move)
-MODE_V, MODE_R, MODE_G, MODE_INV_MASS, MODE_CONTACT_MASS, MODE_DU = 0, 1, 2, 3, 4, 5
-N_MODE_STATE = 6
+# MODE_C: the mode's contact row sum_i |Phi_ij| c_i of the latest step
+MODE_V, MODE_R, MODE_G, MODE_INV_MASS, MODE_CONTACT_MASS, MODE_DU, MODE_C = 0, 1, 2, 3, 4, 5, 6
+N_MODE_STATE = 7
 # modes per dof in the node-major tables, entry (2 i + c) NODE_MODES + s for component c of node i:
 # the four hats of the dof's grid cell, one level (`device.node_mode_tables` checks it); a power
 # of two, so that the kernels take the entry apart with shifts
@@ -307,34 +308,64 @@ def _forces(
 @ti.func
 def _mode_residuals(
     n_mode,
-    mode_entry_start: ti.template(),
-    mode_entry_slot: ti.template(),
+    mode_group: ti.template(),
+    mode_group_dof: ti.template(),
     node_mode_weight: ti.template(),
     mode_state: ti.template(),
     node_r: ti.template(),
     node_contact_k: ti.template(),
     contact_mass,
+    serial: ti.template(),
 ):
     """Each coarse mode's residual Phi_j . r into MODE_G, and its mass grown, as the fine masses
     are, to its share of the contact stiffness: the Gershgorin row of Phi_j^T K_c [I Phi] is at
-    most sum_i |Phi_ij| c_i, with c_i the contact rows of node i in the augmented system that
-    `contact_forces` accumulates (`contact_mass` holds mass_safety / 4)."""
+    most sum_i |Phi_ij| c_i (MODE_C), with c_i the contact rows of node i in the augmented system
+    that `contact_forces` accumulates (`contact_mass` holds mass_safety / 4).
+
+    By mode group (`device.node_mode_tables`): each dof is read once and feeds its group's four
+    modes in registers; a mode-major pass read every dof once per mode, jumping between the
+    nodes of each hat (18 against ~3 ns per element-step at 32k elements). The group loop is
+    serial in both launch modes (few groups, no atomics, the same sums)."""
     for j in range(n_mode):
-        g = 0.0
-        c = 0.0
-        for k in range(mode_entry_start[j], mode_entry_start[j + 1]):
-            slot = mode_entry_slot[k]
-            i = slot >> (NODE_MODES_LOG2 + 1)
-            w = node_mode_weight[slot]
-            g += w * node_r[i][(slot >> NODE_MODES_LOG2) & 1]
-            c += ti.abs(w) * node_contact_k[i]
+        mode_state[j][MODE_G] = 0.0
+        mode_state[j][MODE_C] = 0.0
+    n_group = ti.select(n_mode > 0, mode_group.shape[0] - 1, 0)
+    if ti.static(not serial):
+        ti.loop_config(serialize=True)
+    for grp in range(n_group):
+        g = ti.Vector.zero(float, NODE_MODES)
+        c = ti.Vector.zero(float, NODE_MODES)
+        for k in range(mode_group[grp, 0], mode_group[grp + 1, 0]):
+            dof = mode_group_dof[k]
+            r = node_r[dof >> 1][dof & 1]
+            ck = node_contact_k[dof >> 1]
+            for s in ti.static(range(NODE_MODES)):
+                w = node_mode_weight[dof * NODE_MODES + s]
+                g[s] += w * r
+                c[s] += ti.abs(w) * ck
+        for s in ti.static(range(NODE_MODES)):
+            m = mode_group[grp, 1 + s]
+            if m >= 0:
+                mode_state[m][MODE_G] += g[s]
+                mode_state[m][MODE_C] += c[s]
+    for j in range(n_mode):
         st = mode_state[j]
-        st[MODE_G] = g
-        need = contact_mass * c
+        need = contact_mass * st[MODE_C]
         if need > st[MODE_CONTACT_MASS] and st[MODE_INV_MASS] > 0.0:
             st[MODE_INV_MASS] = 1.0 / (1.0 / st[MODE_INV_MASS] + need - st[MODE_CONTACT_MASS])
             st[MODE_CONTACT_MASS] = need
         mode_state[j] = st
+
+
+@ti.func
+def _mode_node(j, mode_group: ti.template(), mode_group_dof: ti.template()):
+    """A node that mode j moves (for the diagnostic of a non-finite mode coordinate)."""
+    node = 0
+    for grp in range(mode_group.shape[0] - 1):
+        for s in ti.static(range(NODE_MODES)):
+            if mode_group[grp, 1 + s] == j:
+                node = mode_group_dof[mode_group[grp, 0]] >> 1
+    return node
 
 
 @ti.func
@@ -347,8 +378,8 @@ def _update(
     node_contact_k: ti.template(),
     node_contact_mass: ti.template(),
     node_group: ti.template(),
-    mode_entry_start: ti.template(),
-    mode_entry_slot: ti.template(),
+    mode_group: ti.template(),
+    mode_group_dof: ti.template(),
     mode_state: ti.template(),
     node_mode: ti.template(),
     node_mode_weight: ti.template(),
@@ -356,6 +387,7 @@ def _update(
     fparams: ti.template(),
     iparams: ti.template(),
     diag: ti.template(),
+    serial: ti.template(),
 ):
     n_node = iparams[I_NODES]
     n_mode = iparams[I_MODES]
@@ -364,7 +396,7 @@ def _update(
     start = 0.5 if diag[D.D_STEPS] == 0.0 else 1.0  # central difference from rest: half a step first
     contact_mass = fparams[F_CONTACT_MASS]
     _mode_residuals(
-        n_mode, mode_entry_start, mode_entry_slot, node_mode_weight, mode_state, node_r, node_contact_k, contact_mass
+        n_mode, mode_group, mode_group_dof, node_mode_weight, mode_state, node_r, node_contact_k, contact_mass, serial
     )
     if mode == DAMP_ADAPTIVE:
         # Rayleigh quotient of the current motion: r(n) - r(n-1) = -K v(n-1/2) dt, so
@@ -433,6 +465,7 @@ def _update(
             diag[D.D_BONE_V] = bone_v
             diag[D.D_BONE_U] += dt * bone_v
     cd = c * dt
+    inv_2_cd = 1.0 / (2.0 + cd)
     res2 = 0.0
     ke = 0.0
     ke_mid = 0.0
@@ -448,7 +481,7 @@ def _update(
             q_old = st[MODE_V]
             q = ((2.0 - cd) * q_old + 2.0 * start * dt * g * im) / (2.0 + cd)
             if ti.math.isnan(q) or ti.math.isinf(q):
-                diag[D.D_NONFINITE] = (mode_entry_slot[mode_entry_start[j]] >> (NODE_MODES_LOG2 + 1)) + 1
+                diag[D.D_NONFINITE] = _mode_node(j, mode_group, mode_group_dof) + 1
             else:
                 ke += 0.5 * q * q / im
                 ke_mid += 0.5 * q_old * q / im
@@ -473,10 +506,11 @@ def _update(
         for k in ti.static(range(2)):
             if im[k] > 0.0:
                 v_old = v[k]
-                v[k] = ((2.0 - cd) * v[k] + 2.0 * start * dt * r[k] * im[k]) / (2.0 + cd)
+                v[k] = ((2.0 - cd) * v[k] + 2.0 * start * dt * r[k] * im[k]) * inv_2_cd
                 res2 += r[k] * r[k]
-                ke += 0.5 * v[k] * v[k] / im[k]
-                ke_mid += 0.5 * v_old * v[k] / im[k]
+                half_mv = 0.5 * v[k] / im[k]  # one division (their latency dominated the loop)
+                ke += half_mv * v[k]
+                ke_mid += half_mv * v_old
             else:
                 v[k] = 0.0  # held, or moving with the plate (seams) or the rigid bone, vertically
                 if k == 1 and grp == D.GROUP_SUPPORT:
@@ -556,8 +590,8 @@ def advance(
     node_normal: nd,
     node_contact_k: nd,
     node_contact_mass: nd,
-    mode_entry_start: nd,
-    mode_entry_slot: nd,
+    mode_group: nd,
+    mode_group_dof: nd,
     mode_state: nd,
     node_mode: nd,
     node_mode_weight: nd,
@@ -650,8 +684,8 @@ def advance(
                         node_contact_k,
                         node_contact_mass,
                         node_group,
-                        mode_entry_start,
-                        mode_entry_slot,
+                        mode_group,
+                        mode_group_dof,
                         mode_state,
                         node_mode,
                         node_mode_weight,
@@ -659,6 +693,7 @@ def advance(
                         fparams,
                         iparams,
                         diag,
+                        serial,
                     )
     else:
         do_search = int(diag[D.D_STEPS]) % iparams[I_SEARCH_INTERVAL] == 0
@@ -729,8 +764,8 @@ def advance(
             node_contact_k,
             node_contact_mass,
             node_group,
-            mode_entry_start,
-            mode_entry_slot,
+            mode_group,
+            mode_group_dof,
             mode_state,
             node_mode,
             node_mode_weight,
@@ -738,6 +773,7 @@ def advance(
             fparams,
             iparams,
             diag,
+            serial,
         )
 
 
