@@ -297,15 +297,16 @@ def solid_forces(
             viscous,
         )
         for ln in ti.static(range(LANES)):
-            if real[ln]:
-                e = elems[ln]
-                jbar = 1.0 + ev[ln]
-                elem_J[e] = jbar
-                if ti.min(min_j[ln], jbar) <= 0.0:
-                    diag[D_BAD_ELEM] = e + 1
-                energy += W[ln]
-                for a in ti.static(range(4)):
-                    slot_force[4 * e + a] = -ti.Vector([f[a][0][ln], f[a][1][ln]])
+            # a spare lane computes its block's element again: writing it again changes nothing,
+            # and the stores stay free of branches
+            e = elems[ln]
+            jbar = 1.0 + ev[ln]
+            elem_J[e] = jbar
+            if ti.min(min_j[ln], jbar) <= 0.0:
+                diag[D_BAD_ELEM] = e + 1
+            energy += ti.select(real[ln], W[ln], 0.0)
+            for a in ti.static(range(4)):
+                slot_force[4 * e + a] = -ti.Vector([f[a][0][ln], f[a][1][ln]])
     diag[D_SE] += energy
 
 
