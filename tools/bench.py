@@ -228,15 +228,20 @@ def worker_compile() -> dict:
     return out
 
 
-CHAINS = 16  # independent chains: enough to hide the multiply-add latency (see the latency figure)
+# independent chains per task. LLVM packs a vector of chains into 4-wide AVX2 operations, so 4
+# chains are one SIMD chain (its latency), 32 are eight (the most measured: 48 and 64 run out
+# of the 16 vector registers and spill)
+CHAIN_WIDTHS = (4, 16, 32)
 TASKS = 4096  # parallel tasks of the two-thread throughput
 
 
 def worker_machine(repeat: int) -> dict:
     """What one and two threads of this machine give to Taichi code: the latency of a dependent
-    f64 multiply-add, the throughput of CHAINS independent chains on one thread and on two, a
-    streaming loop o[i] += a[i] b[i] in Taichi and in NumPy (whether Taichi's code is SIMD: the
-    vector instructions in its optimised LLVM IR are counted), and memory copy bandwidth.
+    f64 multiply-add, the throughput of CHAIN_WIDTHS independent chains per task on one thread
+    and on two, a streaming loop o[i] += a[i] b[i] in Taichi and in NumPy, and memory copy
+    bandwidth. The vector (`x double>`) operations in each kernel's optimised LLVM IR are
+    counted (a Taichi vector stays one LLVM vector, which the JIT splits into the host's
+    4-wide AVX2 registers).
     fast_math is off here, so that LLVM can neither fuse nor reassociate the chains (with it, a
     chain of constants was folded into fewer, faster operations); the coefficients are runtime
     values for the same reason."""
@@ -253,6 +258,7 @@ def worker_machine(repeat: int) -> dict:
         offline_cache=False,
         print_kernel_llvm_ir_optimized=True,
     )
+    arr = ti.types.ndarray()
 
     def chain(n, c, out):
         x = c[2]
@@ -261,15 +267,20 @@ def worker_machine(repeat: int) -> dict:
             x = x * c[0] + c[1]
         out[0] = x
 
-    def chains(n_tasks, n, c, out):
-        # the outer loop is parallel, but Taichi runs a range of a few hundred iterations or
-        # fewer on one thread (measured: 256 on one, 1,000 on two): one task for one thread,
-        # TASKS for two
-        for t in range(n_tasks):
-            a = ti.Vector([c[2] + 0.01 * k + 1e-3 * t for k in ti.static(range(CHAINS))])
-            for _ in range(n):
-                a = a * c[0] + c[1]
-            out[t] = a.sum()
+    def make_chains(width: int):
+        def chains(n_tasks, n, c, out):
+            # the outer loop is parallel, but Taichi runs a range of a few hundred iterations or
+            # fewer on one thread (measured: 256 on one, 1,000 on two): one task for one thread,
+            # TASKS for two
+            for t in range(n_tasks):
+                a = ti.Vector([c[2] + 0.01 * k + 1e-3 * t for k in ti.static(range(width))])
+                for _ in range(n):
+                    a = a * c[0] + c[1]
+                out[t] = a.sum()
+
+        chains.__name__ = f"chains{width}"  # the kernel's name in the IR files
+        chains.__annotations__ = {"n_tasks": ti.i32, "n": ti.i32, "c": arr, "out": arr}
+        return ti.kernel(chains)
 
     def stream(n_rep, a, b, o):
         ti.loop_config(serialize=True)
@@ -278,11 +289,10 @@ def worker_machine(repeat: int) -> dict:
                 o[i] += a[i] * b[i]
 
     # annotations as objects: this module's `from __future__ import annotations` makes them strings
-    arr = ti.types.ndarray()
     chain.__annotations__ = {"n": ti.i32, "c": arr, "out": arr}
-    chains.__annotations__ = {"n_tasks": ti.i32, "n": ti.i32, "c": arr, "out": arr}
     stream.__annotations__ = {"n_rep": ti.i32, "a": arr, "b": arr, "o": arr}
-    chain, chains, stream = ti.kernel(chain), ti.kernel(chains), ti.kernel(stream)
+    chain, stream = ti.kernel(chain), ti.kernel(stream)
+    chains = {w: make_chains(w) for w in CHAIN_WIDTHS}
 
     n = 96 * 2**20  # multiply-adds per throughput run
     coef = np.array([0.999999, 1e-7, 1.0])
@@ -294,27 +304,33 @@ def worker_machine(repeat: int) -> dict:
     for arr_t, arr_np in ((a_t, a), (b_t, b), (o_t, o)):
         arr_t.from_numpy(arr_np)
     chain(10, coef, out)
-    chains(1, 10, coef, out)
+    for kernel in chains.values():
+        kernel(1, 10, coef, out)
     stream(1, a_t, b_t, o_t)
     ti.sync()
     ir_texts = [f.read_text() for f in Path(ir_dir).glob("*.ll")]
-    vector_ops = sum(text.count("x double>") for text in ir_texts if "@stream_" in text)
+
+    def vector_ops(name: str) -> int:
+        return sum(text.count("x double>") for text in ir_texts if f"@{name}_" in text)
+
     os.chdir(ROOT)
     shutil.rmtree(ir_dir)
 
-    def timed(fn) -> float:
+    def timed(fn, *args) -> float:
         t0 = time.perf_counter()
-        fn()
+        fn(*args)
         ti.sync()
         return time.perf_counter() - t0
 
-    lat, thr1, thr2, st_ti, st_np = [], [], [], [], []
+    lat, st_ti, st_np = [], [], []
+    thr = {(w, threads): [] for w in CHAIN_WIDTHS for threads in (1, 2)}
     reps = 20_000
     for _ in range(repeat):
-        lat.append(timed(lambda: chain(n, coef, out)) / n * 1e9)
-        thr1.append(2 * n / timed(lambda: chains(1, n // CHAINS, coef, out)) / 1e9)
-        thr2.append(2 * n / timed(lambda: chains(TASKS, n // (CHAINS * TASKS), coef, out)) / 1e9)
-        st_ti.append(timed(lambda: stream(reps, a_t, b_t, o_t)) / (reps * m) * 1e9)
+        lat.append(timed(chain, n, coef, out) / n * 1e9)
+        for w, kernel in chains.items():
+            thr[w, 1].append(2 * n / timed(kernel, 1, n // w, coef, out) / 1e9)
+            thr[w, 2].append(2 * n / timed(kernel, TASKS, n // (w * TASKS), coef, out) / 1e9)
+        st_ti.append(timed(stream, reps, a_t, b_t, o_t) / (reps * m) * 1e9)
         t0 = time.perf_counter()
         for _ in range(reps):
             o += a * b
@@ -330,17 +346,22 @@ def worker_machine(repeat: int) -> dict:
                 np.copyto(dst, src)
             runs.append(2 * src.nbytes * copies / (time.perf_counter() - t0) / 1e9)
         bw[label] = stats(runs)
-    return {
-        "madd_latency_ns": stats(lat),
-        "scalar_gflops_1_thread": stats(thr1),
-        "scalar_gflops_2_threads": stats(thr2),
-        "stream_taichi_ns_per_element": stats(st_ti),
-        "stream_numpy_ns_per_element": stats(st_np),
-        "stream_taichi_vector_ir_ops": vector_ops,
-        "copy_bandwidth_dram_GBs": bw["dram"],
-        "copy_bandwidth_cache_GBs": bw["cache"],
-        "cache_array_bytes": 2 * 400_000 * 8,
-    }
+    res = {"madd_latency_ns": stats(lat)}
+    for w in CHAIN_WIDTHS:
+        res[f"chains{w}_gflops_1_thread"] = stats(thr[w, 1])
+        res[f"chains{w}_gflops_2_threads"] = stats(thr[w, 2])
+        res[f"chains{w}_vector_ir_ops"] = vector_ops(f"chains{w}")
+    res.update(
+        {
+            "stream_taichi_ns_per_element": stats(st_ti),
+            "stream_numpy_ns_per_element": stats(st_np),
+            "stream_taichi_vector_ir_ops": vector_ops("stream"),
+            "copy_bandwidth_dram_GBs": bw["dram"],
+            "copy_bandwidth_cache_GBs": bw["cache"],
+            "cache_array_bytes": 2 * 400_000 * 8,
+        }
+    )
+    return res
 
 
 def _default_element_size() -> float:
@@ -466,11 +487,13 @@ def table(res: dict) -> str:
     lines = []
     if "machine" in res:
         r = res["machine"]
-        lines.append(
-            f"machine: f64 multiply-add latency {fmt(r['madd_latency_ns'], 'ns', digits=3)}; scalar throughput "
-            f"1 thread {fmt(r['scalar_gflops_1_thread'], 'GFlop/s', digits=3)}, "
-            f"2 threads {fmt(r['scalar_gflops_2_threads'], 'GFlop/s', digits=3)}"
-        )
+        lines.append(f"machine: f64 multiply-add latency {fmt(r['madd_latency_ns'], 'ns', digits=3)}")
+        for w in CHAIN_WIDTHS:
+            lines.append(
+                f"  {w} chains: 1 thread {fmt(r[f'chains{w}_gflops_1_thread'], 'GFlop/s', digits=3)}, "
+                f"2 threads {fmt(r[f'chains{w}_gflops_2_threads'], 'GFlop/s', digits=3)} "
+                f"({r[f'chains{w}_vector_ir_ops']} vector operations in its IR)"
+            )
         lines.append(
             f"  o[i] += a[i] b[i] in cache: Taichi {fmt(r['stream_taichi_ns_per_element'], 'ns', digits=3)} "
             "per element "
