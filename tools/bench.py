@@ -228,9 +228,9 @@ def worker_compile() -> dict:
     return out
 
 
-# independent chains per task. LLVM packs a vector of chains into 4-wide AVX2 operations, so 4
-# chains are one SIMD chain (its latency), 32 are eight (the most measured: 48 and 64 run out
-# of the 16 vector registers and spill)
+# independent chains per task: 4 stay scalar in Taichi's IR, 16 and 32 become vector code (four
+# and eight 4-wide AVX2 chains); 32 was the fastest measured (48 and 64 ran slower, most likely
+# spilling out of the 16 vector registers)
 CHAIN_WIDTHS = (4, 16, 32)
 TASKS = 4096  # parallel tasks of the two-thread throughput
 
@@ -240,8 +240,8 @@ def worker_machine(repeat: int) -> dict:
     f64 multiply-add, the throughput of CHAIN_WIDTHS independent chains per task on one thread
     and on two, a streaming loop o[i] += a[i] b[i] in Taichi and in NumPy, and memory copy
     bandwidth. The vector (`x double>`) operations in each kernel's optimised LLVM IR are
-    counted (a Taichi vector stays one LLVM vector, which the JIT splits into the host's
-    4-wide AVX2 registers).
+    counted (whether the chains became vector code, which the JIT maps to the host's 4-wide AVX2
+    registers).
     fast_math is off here, so that LLVM can neither fuse nor reassociate the chains (with it, a
     chain of constants was folded into fewer, faster operations); the coefficients are runtime
     values for the same reason."""
