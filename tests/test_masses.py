@@ -102,7 +102,7 @@ def test_contact_mass_joins_only_the_nodes_in_contact(friction):
         hs.relax.update_masses()
         hs.dev.set_params(CONTACT_MASS=contact_mass)
         before = hs.dev.get("node_inv_mass")
-        hs.dev.call(K.advance, n_steps=1, serial=True, viscous=False)
+        hs.dev.call(K.advance, n_steps=1, viscous=False)
         after = hs.dev.get("node_inv_mass")
         free = before > 0
         expect = before.copy()

@@ -73,7 +73,7 @@ def _bubble_on_plate():
     run.execute()
     assert run.converged
     ts, mass = stable_step(dev, m, lumped_masses(m), ~m.node_fixed, vs.vibration)
-    return dev, m, DynamicStepper(dev, m, vs.vibration, ts.dt, mass, True), mass
+    return dev, m, DynamicStepper(dev, m, vs.vibration, ts.dt, mass), mass
 
 
 @pytest.mark.parametrize("case", ["bare finger on the plate", "cell alone on the plate", "finger on the cell"])

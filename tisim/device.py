@@ -190,6 +190,7 @@ class DeviceArrays:
         self.put("iparams", np.zeros(K.N_IPARAMS, np.int64))
         self.arrays["diag"] = ti.ndarray(ti.f64, D.DIAG_SIZE)
         self.iparams = np.zeros(K.N_IPARAMS, np.int32)
+        self.iparams[K.I_THREADS] = 1  # until `solver.configure_device` says otherwise
         self.fparams = np.zeros(K.N_FPARAMS)
 
     def put(self, name: str, value: np.ndarray) -> None:

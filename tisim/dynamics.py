@@ -19,7 +19,7 @@ from .kernels import step as K
 from .kernels.constitutive import MODEL_MOONEY_RIVLIN
 from .kernels.solid import VISCO_INIT, VISCO_OFF, VISCO_STEP
 from .model import Model
-from .solver import NumericalFailure, evaluate, stiffness_bound
+from .solver import NumericalFailure, check_threads, evaluate, stiffness_bound
 
 
 def lumped_masses(model: Model) -> np.ndarray:
@@ -121,8 +121,8 @@ class DynamicStepper:
     `run(table, n_sub)` advances len(table) - 1 steps, the plate at table[k] at step k,
     taking a sample of the state every n_sub steps."""
 
-    def __init__(self, dev: DeviceArrays, model: Model, vib, dt: float, mass: np.ndarray, serial: bool):
-        self.dev, self.model, self.vib, self.dt, self.serial = dev, model, vib, dt, serial
+    def __init__(self, dev: DeviceArrays, model: Model, vib, dt: float, mass: np.ndarray):
+        self.dev, self.model, self.vib, self.dt = dev, model, vib, dt
         free = ~model.node_fixed
         self.rigid = vib.bone.condition == "rigid_body"
         dmp = vib.damping
@@ -169,13 +169,10 @@ class DynamicStepper:
         n = len(table) - 1
         self.put_table(table)
         dev.set_params(TABLE_START=self.steps)
-        if self.serial:
-            dev.call(K.advance, n_steps=n, serial=True, viscous=self.viscous)
-        else:
-            for _ in range(n):
-                dev.call(K.advance, n_steps=1, serial=False, viscous=self.viscous)
+        dev.call(K.advance, n_steps=n, viscous=self.viscous)
         self.steps += n
         diag = dev.get("diag")
+        check_threads(dev, diag)
         if diag[D.D_NONFINITE]:
             node = int(diag[D.D_NONFINITE]) - 1
             raise NumericalFailure(

@@ -262,7 +262,7 @@ def _summary(run, history: dict, wall_time: float, arch: str) -> dict:
             "arch": arch,
             "precision": s.solver.precision,
             "threads": s.solver.threads,
-            "mode": "serial" if run.relax.serial else "parallel",
+            "kernel_threads": run.relax.threads,
         },
         "force_factor": m.force_factor,
         "scene_parameters": scene_to_dict(s),

@@ -389,10 +389,10 @@ class Solver:
         lo=0.0,
         lo_open=True,
     )
-    parallel: Literal["auto", "serial", "parallel"] = _f(
+    parallel: Literal["auto", "serial"] = _f(
         "auto",
-        "serial: many steps per kernel call; parallel: one launch per step; auto: parallel from 50,000 elements "
-        "with 2 or more threads",
+        "auto: the step kernel runs on `threads` threads (at most the usable cores), which meet at barriers "
+        "within each step (faster than one thread at every mesh measured, 210 to 32,096 elements); serial: on one",
     )
     extrapolate: bool = _f(True, "start each increment from an extrapolation of the last converged states")
     extrapolation_order: int = _f(

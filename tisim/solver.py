@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,11 +35,32 @@ from .model import Model
 from .runtime import without_ir_optimisation
 from .scene import Solver as SolverSpec
 
-# `parallel: auto` launches one parallel step at a time from this many elements with 2+ threads:
-# below, the per-step launch (~1 ms) costs more than the second thread gains (measured with the
-# lane kernels: serial 108-116 against parallel 100-125 ns per element-step at 51,330 elements,
-# 112-116 against 89-94 at 72,924; docs/performance.md)
-PARALLEL_FROM_ELEMENTS = 50_000
+
+def kernel_threads(spec: SolverSpec) -> int:
+    """Threads for the step kernel: `threads`, but never more than the Taichi runtime's thread
+    pool, the cores this process may use or diag.MAX_THREADS (the kernel's threads wait for each
+    other at barriers, so each needs a core of its own); 1 off the CPU and with `parallel: serial`."""
+    import taichi as ti
+
+    cfg = ti.lang.impl.current_cfg()
+    if cfg.arch != ti.cpu or spec.parallel == "serial":
+        return 1
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(spec.threads, cfg.cpu_max_num_threads, cores, D.MAX_THREADS))
+
+
+def check_threads(dev: DeviceArrays, diag: np.ndarray) -> None:
+    """NumericalFailure if a thread of the step kernel waited in vain at a barrier: the state is
+    not to be trusted then. The counters and the flag are set back first."""
+    if diag[D.D_THREADS_LOST]:
+        dev.set_params()  # uploads iparams with its barrier counters at 0
+        fresh = diag.copy()
+        fresh[D.D_THREADS_LOST] = 0.0
+        dev.arrays["diag"].from_numpy(fresh)
+        raise NumericalFailure(
+            f"the step kernel's {int(dev.iparams[K.I_THREADS])} threads did not run at once (a barrier "
+            "waited in vain); hint: set solver.threads: 1 or solver.parallel: serial, or leave the other cores free"
+        )
 
 
 def self_exclusion(s) -> int:
@@ -85,6 +107,7 @@ def configure_device(dev: DeviceArrays, m: Model, s) -> float:
         SLOT_SEG=m.slot_seg_base,
         SLOT_HINGE=m.slot_hinge_base,
         MOVE=1,
+        THREADS=kernel_threads(s.solver),
     )
     moduli = list(np.abs(m.material_params[:, :3]).ravel()) + [kt / 0.3e-3 for kt in m.seg_tension_coeff[:1]]
     return 1e-9 * max(moduli + [1.0]) * h
@@ -103,9 +126,11 @@ def evaluate(dev: DeviceArrays, viscous: bool = False) -> np.ndarray:
     A contact search runs if the step counter in diag is a multiple of the search interval.
     `viscous`: with the Prony terms (the step kernel variant of true dynamics)."""
     dev.set_params(MOVE=0)
-    dev.call(K.advance, n_steps=1, serial=True, viscous=viscous)
+    dev.call(K.advance, n_steps=1, viscous=viscous)
     dev.set_params(MOVE=1)
-    return dev.get("diag")
+    diag = dev.get("diag")
+    check_threads(dev, diag)
+    return diag
 
 
 class NumericalFailure(RuntimeError):
@@ -156,8 +181,7 @@ class Relaxation:
         self.model, self.dev, self.spec = model, dev, spec
         self.balance = balance
         self.last_steps = 0  # steps of the latest solve, also when it raised
-        auto_serial = model.n_elems < PARALLEL_FROM_ELEMENTS or spec.threads == 1
-        self.serial = spec.parallel == "serial" or (spec.parallel == "auto" and auto_serial)
+        self.threads = int(dev.iparams[K.I_THREADS])  # the step kernel's (`configure_device`)
         self.force_floor = force_floor
         self.free = ~model.node_fixed
         self.coarse = None  # the augmented rows of the coarse modes' masses (`tisim.coarse`), if any
@@ -222,12 +246,9 @@ class Relaxation:
         ke_trend: list[float] = []  # kinetic energy at the last three checks
         inverted_checks = 0
         while True:
-            if self.serial:
-                dev.call(K.advance, n_steps=n, serial=True, viscous=False)
-            else:
-                for _ in range(n):
-                    dev.call(K.advance, n_steps=1, serial=False, viscous=False)
+            dev.call(K.advance, n_steps=n, viscous=False)
             diag = dev.get("diag")
+            check_threads(dev, diag)
             steps = int(diag[D.D_STEPS])
             self.last_steps = steps
             inverted_checks = inverted_checks + 1 if diag[D.D_BAD_ELEM] else 0

@@ -231,8 +231,8 @@ class _Sampler:
 class Shaker:
     """Runs excitations from the preload state."""
 
-    def __init__(self, scene: Scene, model, dev: DeviceArrays, preload: Preload, serial: bool):
-        self.scene, self.model, self.dev, self.preload, self.serial = scene, model, dev, preload, serial
+    def __init__(self, scene: Scene, model, dev: DeviceArrays, preload: Preload):
+        self.scene, self.model, self.dev, self.preload = scene, model, dev, preload
         self.vib = scene.vibration
         self.mass = lumped_masses(model)
         self.restore()
@@ -250,7 +250,7 @@ class Shaker:
     def start(self, dt: float) -> DynamicStepper:
         """Begin a fresh dynamic run from the preload with time step `dt` (s) and return its stepper."""
         self.restore()
-        self.stepper = DynamicStepper(self.dev, self.model, self.vib, dt, self.mass, self.serial)
+        self.stepper = DynamicStepper(self.dev, self.model, self.vib, dt, self.mass)
         return self.stepper
 
     def run_table(
@@ -373,7 +373,7 @@ def prepare(scene: Scene, outdir: Path | None, say=print) -> Shaker:
     model = build_model(scene)
     dev = DeviceArrays(model, scene.solver.precision)
     preload, qs = _run_preload(scene, model, dev, outdir, say)
-    return Shaker(scene, model, dev, preload, qs.relax.serial)
+    return Shaker(scene, model, dev, preload)
 
 
 def simulate_vibration(scene, outdir=None, say=print, tick=None) -> VibrationResult:

@@ -13,10 +13,10 @@ Sections (every figure is the median of --repeat runs, with min and max):
   step       ns per element-step of the full explicit step (solids + membranes + gas +
              contact + update: `kernels.step.advance`) at the default mesh of
              scenes/single_bubble.yaml and at 1/2 and 1/4 of its element size (~4x, ~16x
-             the elements), f64 and f32, 1 and 2 threads, in the mode the solver picks
-             (`serial`: many steps in one kernel call) and, for 2 threads, the parallel
-             mode (one call per step, parallel loops). Each configuration runs in its own
-             process (the thread count is fixed at ti.init).
+             the elements), f64 and f32, 1 and 2 threads (many steps in one kernel call,
+             the kernel's threads meeting at barriers), with the kernel threads the solver
+             picks and, with 2 threads, the other count forced. Each configuration runs in
+             its own process (the thread count is fixed at ti.init).
   numpy      the same step as vectorised NumPy (tools/numpy_step.py) at the default mesh in
              a contact state (1 mm pressed), checked to give the kernel's residual, and the
              speed ratio.
@@ -93,17 +93,16 @@ def _setup(element_size: float, precision: str, threads: int, overrides=()):
     return scene, model, dev, relax
 
 
-def _time_steps(dev, serial: bool, n: int, repeat: int) -> list[float]:
+def _time_steps(dev, kernel_threads: int, n: int, repeat: int) -> list[float]:
     import taichi as ti
 
     from tisim.kernels import step as K
 
+    solver_threads = int(dev.iparams[K.I_THREADS])
+    dev.set_params(THREADS=kernel_threads)
+
     def run(k):
-        if serial:
-            dev.call(K.advance, n_steps=k, serial=True, viscous=False)
-        else:
-            for _ in range(k):
-                dev.call(K.advance, n_steps=1, serial=False, viscous=False)
+        dev.call(K.advance, n_steps=k, viscous=False)
         ti.sync()
 
     run(3)
@@ -112,6 +111,7 @@ def _time_steps(dev, serial: bool, n: int, repeat: int) -> list[float]:
         t0 = time.perf_counter()
         run(n)
         out.append((time.perf_counter() - t0) / n)
+    dev.set_params(THREADS=solver_threads)
     return out
 
 
@@ -123,18 +123,18 @@ def worker_step(precision: str, threads: int, repeat: int) -> dict:
         scene, model, dev, relax = _setup(h, precision, threads)
         relax.reset_motion()
         relax.update_masses()
-        modes = [relax.serial] + ([False] if threads > 1 and relax.serial else [])
-        for serial in modes:
+        counts = [relax.threads] + ([3 - relax.threads] if threads == 2 else [])
+        for kernel_threads in counts:
             n = max(20, int(2e7 / (model.n_elems * 200)))  # ~0.2-1 s per run
-            t = _time_steps(dev, serial, n, repeat)
+            t = _time_steps(dev, kernel_threads, n, repeat)
             rows.append(
                 {
                     "elements": model.n_elems,
                     "nodes": model.n_nodes,
                     "precision": precision,
                     "threads": threads,
-                    "mode": "serial" if serial else "parallel",
-                    "solver_mode": serial == relax.serial,
+                    "kernel_threads": kernel_threads,
+                    "solver_mode": kernel_threads == relax.threads,
                     "us_per_step": stats([x * 1e6 for x in t]),
                     "ns_per_element_step": stats([x / model.n_elems * 1e9 for x in t]),
                 }
@@ -177,7 +177,7 @@ def worker_numpy(repeat: int) -> dict:
     err = float(np.max(np.abs((r_np - r_ti)[free])) / np.max(np.abs(r_ti[free])))
     e_ti = diag[D.D_SE]
     # time: the kernel step (solver mode) against the NumPy step from the same state
-    t_ti = _time_steps(dev, relax.serial, 500, repeat)
+    t_ti = _time_steps(dev, relax.threads, 500, repeat)
     inv_mass = dev.get("node_inv_mass")
     v = np.zeros_like(u)
     r_prev = np.zeros_like(u)
@@ -212,8 +212,7 @@ def worker_compile() -> dict:
     setup = time.perf_counter() - t_import
     out = {"setup_s": setup}
     for name, call in (
-        ("advance_serial", lambda: dev.call(K.advance, n_steps=1, serial=True, viscous=False)),
-        ("advance_parallel", lambda: dev.call(K.advance, n_steps=1, serial=False, viscous=False)),
+        ("advance", lambda: dev.call(K.advance, n_steps=1, viscous=False)),
         ("stiffness_bound", lambda: stiffness_bound(dev)),
     ):
         t0 = time.perf_counter()
@@ -382,7 +381,7 @@ def section_step(repeat: int) -> dict:
 
 
 def section_compile(repeat: int) -> dict:
-    cold, warm, warm_serial = [], [], []
+    cold, warm = [], []
     for _ in range(repeat):
         with tempfile.TemporaryDirectory() as cache:
             env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache)
@@ -390,8 +389,7 @@ def section_compile(repeat: int) -> dict:
             cold.append(json.loads(p.stdout.strip().splitlines()[-1])["total_s"])
         w = _worker("compile")
         warm.append(w["total_s"])
-        warm_serial.append(w["advance_serial"] + w["stiffness_bound"])  # the kernels a serial run loads
-    return {"cold_s": stats(cold), "warm_s": stats(warm), "warm_serial_run_s": stats(warm_serial)}
+    return {"cold_s": stats(cold), "warm_s": stats(warm)}
 
 
 def _tisim_run(scene: Path, overrides=(), env=None) -> tuple[float, dict]:
@@ -508,8 +506,9 @@ def table(res: dict) -> str:
         lines.append("full explicit step (ns per element-step, median [min-max])")
         for r in res["step"]["rows"]:
             lines.append(
-                f"  {r['elements']:6d} el  {r['precision']}  {r['threads']} thr  {r['mode']:8s}"
-                f"{'' if r['solver_mode'] else ' (forced)':9s} {fmt(r['ns_per_element_step'], 'ns')}"
+                f"  {r['elements']:6d} el  {r['precision']}  {r['threads']} thr  kernel threads "
+                f"{r['kernel_threads']}{'' if r['solver_mode'] else ' (forced)':9s} "
+                f"{fmt(r['ns_per_element_step'], 'ns')}"
             )
     if "numpy" in res:
         r = res["numpy"]
@@ -522,7 +521,6 @@ def table(res: dict) -> str:
         r = res["compile"]
         lines.append(
             f"kernel compile: cold cache {fmt(r['cold_s'], 's', digits=3)}, warm {fmt(r['warm_s'], 's', digits=3)}"
-            f" (serial step + bound {fmt(r['warm_serial_run_s'], 's', digits=3)})"
         )
     if "curve" in res:
         r = res["curve"]
@@ -596,8 +594,8 @@ def main(argv=None) -> int:
         elif name == "compile":
             res[name] = section_compile(args.repeat)
         elif name == "curve":
-            # a run below 50,000 elements loads the serial step and the stiffness bound, not the parallel step
-            warm = res["compile"]["warm_serial_run_s"]["median"] if "compile" in res else None
+            # a relaxation run loads the step kernel and the stiffness bound
+            warm = res["compile"]["warm_s"]["median"] if "compile" in res else None
             res[name] = section_curve(args.repeat, warm)
         elif name == "reproduce":
             res[name] = section_reproduce(args.repeat)

@@ -81,7 +81,8 @@ def _chain_distance(i, j, count, closed):
 
 @ti.func
 def contact_search(
-    n_slave,
+    slave_lo,
+    slave_hi,
     do_search,
     node_X: ti.template(),
     node_u: ti.template(),
@@ -101,8 +102,9 @@ def contact_search(
     """Nearest skin segment (column 0) and nearest membrane segment (column 1) per slave.
     The current candidate is kept unless another segment is closer by 1e-3 of the search
     radius: at a concave vertex two segments are equally near, and flipping between them
-    each search would move force between the vertex's neighbours and never settle."""
-    for p in range(n_slave):
+    each search would move force between the vertex's neighbours and never settle.
+    For slaves slave_lo..slave_hi - 1."""
+    for p in range(slave_lo, slave_hi):
         if do_search != 0:
             n = slave_node[p]
             x = _x(node_X, node_u, n)
@@ -153,15 +155,17 @@ def contact_search(
 
 @ti.func
 def node_normals(
-    n_slave,
+    slave_lo,
+    slave_hi,
     node_X: ti.template(),
     node_u: ti.template(),
     slave_node: ti.template(),
     slave_neighbors: ti.template(),
     node_normal: ti.template(),
 ):
-    """Outward unit normal at every surface node from its two chain neighbours."""
-    for p in range(n_slave):
+    """Outward unit normal at the surface nodes of slaves slave_lo..slave_hi - 1 from their two
+    chain neighbours."""
+    for p in range(slave_lo, slave_hi):
         a = slave_neighbors[p, 0]
         b = slave_neighbors[p, 1]
         t = _x(node_X, node_u, b) - _x(node_X, node_u, a)  # f64, stored in f64 (penalty x offset amplifies errors)

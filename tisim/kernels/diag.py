@@ -32,9 +32,19 @@ D_PLATE_Y = 31  # plate displacement after the last step, m (dynamics)
 D_KE_MID = 32  # sum m v(n-1/2) . v(n+1/2) / 2, J/m: with it, central differences conserve E exactly for linear forces
 D_PEN_NODE = 33  # 1 + node index of the deepest contact in this step (the slave), else 0
 D_PEN_KIND = 34  # what that node penetrates: contact.KIND_* (plate, wall, probe, skin, membrane)
-DIAG_SIZE = 40
+D_THREADS_LOST = 35  # 1 if a thread of the step kernel waited in vain at a barrier (persistent)
+DIAG_HEAD = 40  # entries above: per-thread partial sums of the step (`kernels.step`)
 
-PERSISTENT = (D_NONFINITE, D_BAD_CELL, D_STEPS, D_OMEGA2, D_OMEGA2_MIN, D_BONE_V, D_BONE_U)
+# Thread t of the step kernel sums its share of the elements and nodes into
+# DIAG_HEAD + t * N_PART + P_*; thread 0 adds them up in thread order after each step, so a
+# run's sums do not depend on which thread finished first (bitwise reproducible).
+P_SE, P_RES2, P_KE, P_KE_MID, P_REF2, P_RQ_NUM, P_RQ_DEN, P_BAD_ELEM, P_NONFINITE, P_BONE_FY = range(10)
+P_REACT = 10  # 8 entries, as D_REACT
+N_PART = 18
+MAX_THREADS = 16
+DIAG_SIZE = DIAG_HEAD + MAX_THREADS * N_PART
+
+PERSISTENT = (D_NONFINITE, D_BAD_CELL, D_STEPS, D_OMEGA2, D_OMEGA2_MIN, D_BONE_V, D_BONE_U, D_THREADS_LOST)
 PER_STEP = [i for i in range(DIAG_SIZE) if i not in PERSISTENT]
 
 GROUP_FREE, GROUP_BONE, GROUP_SUPPORT, GROUP_SYMMETRY = 0, 1, 2, 3

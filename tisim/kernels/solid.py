@@ -31,7 +31,7 @@ import taichi as ti
 from taichi.lang import impl
 
 from .constitutive import MODEL_MOONEY_RIVLIN, corotational, inv_cbrt, mooney_rivlin_isochoric
-from .diag import D_BAD_ELEM, D_SE
+from .diag import P_BAD_ELEM, P_SE
 
 LANES = 4
 
@@ -249,7 +249,9 @@ def _element_forces(
 
 @ti.func
 def solid_forces(
-    n_block,
+    block_lo,
+    block_hi,
+    part,
     node_u: ti.template(),
     elem_nodes: ti.template(),
     lane_elem: ti.template(),
@@ -271,8 +273,10 @@ def solid_forces(
     visc_coeff: ti.template(),
     viscous: ti.template(),
 ):
-    energy = 0.0  # local sum (a reduction), written to diag once
-    for b in range(n_block):
+    """Internal forces of blocks block_lo..block_hi - 1 into their slots; their strain energy and
+    an inverted element into the partial sums at diag[part + P_*] (the calling thread's)."""
+    energy = 0.0  # local sum, written to diag once
+    for b in range(block_lo, block_hi):
         elems = _lane_elements(b, lane_elem)
         real = [lane_elem[b, ln] >= 0 for ln in ti.static(range(LANES))]
         U = _corners(elems, node_u, node_v, elem_nodes, beta)
@@ -303,11 +307,11 @@ def solid_forces(
             jbar = 1.0 + ev[ln]
             elem_J[e] = jbar
             if ti.min(min_j[ln], jbar) <= 0.0:
-                diag[D_BAD_ELEM] = e + 1
+                diag[part + P_BAD_ELEM] = e + 1
             energy += ti.select(real[ln], W[ln], 0.0)
             for a in ti.static(range(4)):
                 slot_force[4 * e + a] = -ti.Vector([f[a][0][ln], f[a][1][ln]])
-    diag[D_SE] += energy
+    diag[part + P_SE] += energy
 
 
 @ti.func

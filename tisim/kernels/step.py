@@ -14,13 +14,14 @@ the plate and the seams held on it follow the displacement table plate_motion
 time), and with I_BONE_RIGID the bone nodes move as one rigid body of inverse
 mass F_BONE_INV_MASS pushed down by F_BONE_PUSH (both for the modelled part).
 
-`advance(..., serial=True)` runs n_steps inside one kernel (one launch, every
-loop serial: cheapest for small meshes, where launch overhead dominates);
-`serial=False` runs one step whose loops are parallel over CPU threads. With
-iparams[I_MOVE] = 0 the serial variant only evaluates the residual, energies
-and contact sums at the current state (one kernel, compiled once). `viscous`
-compiles the Prony terms in (true dynamics with a Prony series only): without
-them the step kernel compiles in ~11 s instead of ~16 s on an empty offline cache.
+`advance` runs n_steps inside one kernel launch (launch overhead dominates small meshes)
+on iparams[I_THREADS] CPU threads: each thread takes a slice of the element blocks, slaves
+and nodes, and the threads meet at barriers between the phases of a step (`_step`). Sums
+over elements and nodes are formed per thread and added in thread order, so a run is
+bitwise reproducible for a given thread count (and differs from another count in the
+round-off only). With iparams[I_MOVE] = 0 it only evaluates the residual, energies and
+contact sums at the current state. `viscous` compiles the Prony terms in (true dynamics
+with a Prony series only): without them the step kernel compiles faster.
 """
 
 import taichi as ti
@@ -78,8 +79,16 @@ N_FPARAMS = 17
     I_VISCO_MODE,
     I_SEGMENT_NORMALS,
     I_MODES,
-) = range(23)
-N_IPARAMS = 23
+    I_THREADS,
+    I_BARRIER,
+    I_BARRIER_OUT,
+) = range(26)
+N_IPARAMS = 26
+# I_THREADS: threads that run the step kernel (1 to diag.MAX_THREADS); I_BARRIER and
+# I_BARRIER_OUT: the threads' arrival counters (`_barrier`), 0 between launches
+
+THREAD_STRIDE = 512  # iterations of the step kernel's parallel loop per thread (`advance`)
+SPIN_LIMIT = 1 << 28  # rounds a thread waits at a barrier before it gives up (seconds)
 
 DAMP_NONE, DAMP_ADAPTIVE, DAMP_FIXED = 0, 1, 2
 # mode_state columns (coarse modes of the relaxation, `tisim.coarse`); MODE_DU: the mode's
@@ -101,6 +110,50 @@ def _n_blocks(iparams: ti.template(), lane_elem: ti.template()):
 
 
 @ti.func
+def _span(n, t, n_thread):
+    """Thread t's share [lo, hi) of n items: contiguous, in thread order."""
+    return (t * n) // n_thread, ((t + 1) * n) // n_thread
+
+
+@ti.func
+def _barrier(iparams: ti.template(), diag: ti.template()):
+    """Wait until every thread of the launch has arrived here as often as this one. Taichi has
+    no barrier inside a kernel; the threads count their arrivals in iparams[I_BARRIER]: the
+    k-th barrier is passed when the count reaches k * n_thread (an atomic read-modify-write
+    orders the memory accesses around it). A thread that waits SPIN_LIMIT rounds in vain sets
+    D_THREADS_LOST (the host raises) and the barriers are skipped from then on, so that a
+    launch whose threads do not all run at once ends instead of hanging."""
+    n_thread = iparams[I_THREADS]
+    if n_thread > 1 and diag[D.D_THREADS_LOST] == 0.0:
+        arrived = ti.atomic_add(iparams[I_BARRIER], 1)
+        target = (arrived // n_thread + 1) * n_thread
+        spins = 0
+        while ti.atomic_add(iparams[I_BARRIER], 0) < target:
+            spins += 1
+            if spins > SPIN_LIMIT:
+                diag[D.D_THREADS_LOST] = 1.0
+                break
+
+
+@ti.func
+def _leave(t, iparams: ti.template(), diag: ti.template()):
+    """End of a launch: the other threads check out and thread 0, the last to touch the
+    counters, sets them back to 0 for the next launch."""
+    n_thread = iparams[I_THREADS]
+    if n_thread > 1:
+        if t > 0:
+            ti.atomic_add(iparams[I_BARRIER_OUT], 1)
+        else:
+            spins = 0
+            while ti.atomic_add(iparams[I_BARRIER_OUT], 0) < n_thread - 1 and spins <= SPIN_LIMIT:
+                spins += 1
+            if spins > SPIN_LIMIT:
+                diag[D.D_THREADS_LOST] = 1.0
+            iparams[I_BARRIER] = 0
+            iparams[I_BARRIER_OUT] = 0
+
+
+@ti.func
 def _reset_step_diag(diag: ti.template()):
     for k in range(D.DIAG_SIZE):
         keep = False
@@ -112,15 +165,34 @@ def _reset_step_diag(diag: ti.template()):
 
 
 @ti.func
+def _combine_partials(n_thread, diag: ti.template()):
+    """Thread 0, after a step: the threads' partial sums into diag, in thread order."""
+    for s in range(n_thread):
+        part = D.DIAG_HEAD + s * D.N_PART
+        diag[D.D_SE] += diag[part + D.P_SE]
+        diag[D.D_RES2] += diag[part + D.P_RES2]
+        diag[D.D_KE] += diag[part + D.P_KE]
+        diag[D.D_KE_MID] += diag[part + D.P_KE_MID]
+        diag[D.D_REF2] += diag[part + D.P_REF2]
+        for k in ti.static(range(8)):
+            diag[D.D_REACT + k] += diag[part + D.P_REACT + k]
+        if diag[D.D_BAD_ELEM] == 0.0:
+            diag[D.D_BAD_ELEM] = diag[part + D.P_BAD_ELEM]
+        if diag[D.D_NONFINITE] == 0.0:
+            diag[D.D_NONFINITE] = diag[part + D.P_NONFINITE]
+
+
+@ti.func
 def _gather(
-    n_node,
+    node_lo,
+    node_hi,
     node_slot_start: ti.template(),
     node_slot_index: ti.template(),
     slot_force: ti.template(),
     node_r: ti.template(),
     node_contact_k: ti.template(),
 ):
-    for i in range(n_node):
+    for i in range(node_lo, node_hi):
         f = ti.Vector.zero(float, 2)
         for k in range(node_slot_start[i], node_slot_start[i + 1]):
             f += slot_force[node_slot_index[k]]
@@ -129,12 +201,301 @@ def _gather(
 
 
 @ti.func
-def _forces(
+def _mode_residuals(
+    n_mode,
+    mode_group: ti.template(),
+    mode_group_dof: ti.template(),
+    node_mode_weight: ti.template(),
+    mode_state: ti.template(),
+    node_r: ti.template(),
+    node_contact_k: ti.template(),
+    contact_mass,
+):
+    """Each coarse mode's residual Phi_j . r into MODE_G, and its mass grown, as the fine masses
+    are, to its share of the contact stiffness: the Gershgorin row of Phi_j^T K_c [I Phi] is at
+    most sum_i |Phi_ij| c_i (MODE_C), with c_i the contact rows of node i in the augmented system
+    that `contact_forces` accumulates (`contact_mass` holds mass_safety / 4).
+
+    By mode group (`device.node_mode_tables`): each dof is read once and feeds its group's four
+    modes in registers; a mode-major pass read every dof once per mode, jumping between the
+    nodes of each hat (18 against ~3 ns per element-step at 32k elements). One thread runs it
+    (few groups, no atomics, the same sums with any thread count)."""
+    for j in range(n_mode):
+        mode_state[j][MODE_G] = 0.0
+        mode_state[j][MODE_C] = 0.0
+    n_group = ti.select(n_mode > 0, mode_group.shape[0] - 1, 0)
+    for grp in range(n_group):
+        g = ti.Vector.zero(float, NODE_MODES)
+        c = ti.Vector.zero(float, NODE_MODES)
+        for k in range(mode_group[grp, 0], mode_group[grp + 1, 0]):
+            dof = mode_group_dof[k]
+            r = node_r[dof >> 1][dof & 1]
+            ck = node_contact_k[dof >> 1]
+            for s in ti.static(range(NODE_MODES)):
+                w = node_mode_weight[dof * NODE_MODES + s]
+                g[s] += w * r
+                c[s] += ti.abs(w) * ck
+        for s in ti.static(range(NODE_MODES)):
+            m = mode_group[grp, 1 + s]
+            if m >= 0:
+                mode_state[m][MODE_G] += g[s]
+                mode_state[m][MODE_C] += c[s]
+    for j in range(n_mode):
+        st = mode_state[j]
+        need = contact_mass * st[MODE_C]
+        if need > st[MODE_CONTACT_MASS] and st[MODE_INV_MASS] > 0.0:
+            st[MODE_INV_MASS] = 1.0 / (1.0 / st[MODE_INV_MASS] + need - st[MODE_CONTACT_MASS])
+            st[MODE_CONTACT_MASS] = need
+        mode_state[j] = st
+
+
+@ti.func
+def _mode_node(j, mode_group: ti.template(), mode_group_dof: ti.template()):
+    """A node that mode j moves (for the diagnostic of a non-finite mode coordinate)."""
+    node = 0
+    for grp in range(mode_group.shape[0] - 1):
+        for s in ti.static(range(NODE_MODES)):
+            if mode_group[grp, 1 + s] == j:
+                node = mode_group_dof[mode_group[grp, 0]] >> 1
+    return node
+
+
+@ti.func
+def _node_sums(
+    node_lo,
+    node_hi,
+    part,
+    node_v: ti.template(),
+    node_r: ti.template(),
+    node_r_prev: ti.template(),
+    node_inv_mass: ti.template(),
+    node_group: ti.template(),
+    fparams: ti.template(),
+    iparams: ti.template(),
+    diag: ti.template(),
+):
+    """The nodes' share of the Rayleigh quotient (adaptive damping) and of the force on the
+    rigid bone (dynamics), nodes node_lo..node_hi - 1, into the partial sums at diag[part + P_*].
+    r(n) - r(n-1) = -K v(n-1/2) dt, so omega^2 = -sum (dr . v) / (dt sum m v^2)."""
+    dt = fparams[F_DT]
+    if iparams[I_DAMPING] == DAMP_ADAPTIVE:
+        rq_num = 0.0  # local sums, written to diag once
+        rq_den = 0.0
+        for i in range(node_lo, node_hi):
+            im = node_inv_mass[i]
+            dr = node_r[i] - node_r_prev[i]
+            v = node_v[i]
+            for k in ti.static(range(2)):
+                if im[k] > 0.0:
+                    rq_num += -dr[k] * v[k] / dt
+                    rq_den += v[k] * v[k] / im[k]
+        diag[part + D.P_RQ_NUM] = rq_num
+        diag[part + D.P_RQ_DEN] = rq_den
+    if iparams[I_DYNAMIC] != 0 and iparams[I_BONE_RIGID] != 0:
+        fy = 0.0
+        for i in range(node_lo, node_hi):
+            if node_group[i] == D.GROUP_BONE:
+                fy += node_r[i][1]
+        diag[part + D.P_BONE_FY] = fy
+
+
+@ti.func
+def _damping_and_modes(
+    start,
+    mode_group: ti.template(),
+    mode_group_dof: ti.template(),
+    mode_state: ti.template(),
+    fparams: ti.template(),
+    iparams: ti.template(),
+    diag: ti.template(),
+):
+    """Thread 0: the damping coefficient (into D_DAMP), the rigid bone's velocity (D_BONE_V) and
+    the coarse modes' update (their kinetic sums into thread 0's partials), from the partial
+    sums of every thread."""
+    n_thread = iparams[I_THREADS]
+    n_mode = iparams[I_MODES]
+    dt = fparams[F_DT]
+    mode = iparams[I_DAMPING]
+    if mode == DAMP_ADAPTIVE:
+        # the Rayleigh quotient of the current motion; the motion left late in an increment is
+        # the slowest mode, so c = 2 omega damps it critically (Underwood's idea, without
+        # dividing by small per-dof velocities)
+        rq_num = 0.0
+        rq_den = 0.0
+        for s in range(n_thread):
+            rq_num += diag[D.DIAG_HEAD + s * D.N_PART + D.P_RQ_NUM]
+            rq_den += diag[D.DIAG_HEAD + s * D.N_PART + D.P_RQ_DEN]
+        for j in range(n_mode):
+            # the coarse modes' share: the sum stays the quadratic form of the physical
+            # velocity v + Phi q' (their residual is Phi^T r)
+            st = mode_state[j]
+            if st[MODE_INV_MASS] > 0.0:
+                rq_num += -(st[MODE_G] - st[MODE_R]) * st[MODE_V] / dt
+                rq_den += st[MODE_V] * st[MODE_V] / st[MODE_INV_MASS]
+        diag[D.D_RQ_NUM] = rq_num
+        diag[D.D_RQ_DEN] = rq_den
+    c = fparams[F_DAMP_FIXED]
+    if mode == DAMP_ADAPTIVE:
+        # The estimates are noisy (contact on/off; round-off, whose share grows like 1/|v| as the
+        # motion dies out) while the lowest mode changes slowly: smooth them geometrically,
+        # omega2 <- omega2 (est / omega2)^0.05, and within an increment never let omega2 rise
+        # above 4x its lowest value so far (a new contact stiffens the slowest mode modestly;
+        # noise alone would keep raising it and overdamp the slow mode).
+        num = diag[D.D_RQ_NUM]
+        den = diag[D.D_RQ_DEN]
+        w2 = diag[D.D_OMEGA2]
+        if num > 0.0 and den > 0.0:
+            est = num / den
+            if w2 <= 0.0:
+                w2 = est
+                diag[D.D_OMEGA2_MIN] = est
+            else:
+                w2 = ti.min(w2 * ti.pow(est / w2, 0.05), 4.0 * diag[D.D_OMEGA2_MIN])
+                diag[D.D_OMEGA2_MIN] = ti.min(diag[D.D_OMEGA2_MIN], w2)
+        diag[D.D_OMEGA2] = w2
+        c = ti.min(2.0 * ti.sqrt(ti.max(w2, 0.0)), fparams[F_DAMP_MAX])
+    elif mode == DAMP_NONE:
+        c = 0.0
+    diag[D.D_DAMP] = c
+    cd = c * dt
+    if iparams[I_DYNAMIC] != 0 and iparams[I_BONE_RIGID] != 0:
+        # the bone's equation of motion: M a = (force of the tissue on the bone) - push
+        fy = 0.0
+        for s in range(n_thread):
+            fy += diag[D.DIAG_HEAD + s * D.N_PART + D.P_BONE_FY]
+        im_b = fparams[F_BONE_INV_MASS]
+        bone_v = ((2.0 - cd) * diag[D.D_BONE_V] + 2.0 * start * dt * (fy - fparams[F_BONE_PUSH]) * im_b) / (2.0 + cd)
+        diag[D.D_BONE_V] = bone_v
+        diag[D.D_BONE_U] += dt * bone_v
+    ke = 0.0
+    ke_mid = 0.0
+    for j in range(n_mode):
+        # coarse modes (relaxation only): the same update for q; the node update adds Phi dq to u
+        st = mode_state[j]
+        st[MODE_DU] = 0.0
+        im = st[MODE_INV_MASS]
+        if im > 0.0:
+            g = st[MODE_G]
+            q_old = st[MODE_V]
+            q = ((2.0 - cd) * q_old + 2.0 * start * dt * g * im) / (2.0 + cd)
+            if ti.math.isnan(q) or ti.math.isinf(q):
+                diag[D.D_NONFINITE] = _mode_node(j, mode_group, mode_group_dof) + 1
+            else:
+                ke += 0.5 * q * q / im
+                ke_mid += 0.5 * q_old * q / im
+                st[MODE_V] = q
+                st[MODE_R] = g
+                st[MODE_DU] = dt * q
+        mode_state[j] = st
+    diag[D.DIAG_HEAD + D.P_KE] += ke
+    diag[D.DIAG_HEAD + D.P_KE_MID] += ke_mid
+
+
+@ti.func
+def _update_nodes(
+    node_lo,
+    node_hi,
+    part,
+    start,
+    node_u: ti.template(),
+    node_v: ti.template(),
+    node_r: ti.template(),
+    node_r_prev: ti.template(),
+    node_inv_mass: ti.template(),
+    node_contact_k: ti.template(),
+    node_contact_mass: ti.template(),
+    node_group: ti.template(),
+    mode_state: ti.template(),
+    node_mode: ti.template(),
+    node_mode_weight: ti.template(),
+    plate_motion: ti.template(),
+    fparams: ti.template(),
+    iparams: ti.template(),
+    diag: ti.template(),
+):
+    """The central-difference update of nodes node_lo..node_hi - 1 with the damping of this step
+    (D_DAMP); their residual, kinetic and reaction sums into the partials at diag[part + P_*]."""
+    n_mode = iparams[I_MODES]
+    dt = fparams[F_DT]
+    contact_mass = fparams[F_CONTACT_MASS]
+    cd = diag[D.D_DAMP] * dt
+    inv_2_cd = 1.0 / (2.0 + cd)
+    plate_v = 0.0
+    bone_v = 0.0
+    if iparams[I_DYNAMIC] != 0:
+        k_tab = int(diag[D.D_STEPS]) - iparams[I_TABLE_START]
+        plate_v = (plate_motion[k_tab + 1] - plate_motion[k_tab]) / dt
+        if part == D.DIAG_HEAD:
+            diag[D.D_PLATE_Y] = plate_motion[k_tab + 1]
+        if iparams[I_BONE_RIGID] != 0:
+            bone_v = diag[D.D_BONE_V]
+    res2 = 0.0
+    ke = 0.0
+    ke_mid = 0.0
+    ref2 = 0.0
+    for i in range(node_lo, node_hi):
+        im = node_inv_mass[i]
+        need = contact_mass * node_contact_k[i]
+        if need > node_contact_mass[i]:
+            # relaxation: the node's mass takes its share of the contact stiffness it now feels
+            # (masses only grow within an increment, so the step stays stable)
+            for k in ti.static(range(2)):
+                if im[k] > 0.0:
+                    im[k] = 1.0 / (1.0 / im[k] + need - node_contact_mass[i])
+            node_inv_mass[i] = im
+            node_contact_mass[i] = need
+        r = node_r[i]
+        v = node_v[i]
+        grp = node_group[i]
+        for k in ti.static(range(2)):
+            if im[k] > 0.0:
+                v_old = v[k]
+                v[k] = ((2.0 - cd) * v[k] + 2.0 * start * dt * r[k] * im[k]) * inv_2_cd
+                res2 += r[k] * r[k]
+                half_mv = 0.5 * v[k] / im[k]  # one division (their latency dominated the loop)
+                ke += half_mv * v[k]
+                ke_mid += half_mv * v_old
+            else:
+                v[k] = 0.0  # held, or moving with the plate (seams) or the rigid bone, vertically
+                if k == 1 and grp == D.GROUP_SUPPORT:
+                    v[k] = plate_v
+                if k == 1 and grp == D.GROUP_BONE:
+                    v[k] = bone_v
+                diag[part + D.P_REACT + 2 * grp + k] += -r[k]
+                ref2 += r[k] * r[k]
+        u = node_u[i] + dt * v
+        if n_mode > 0:
+            # u += Phi dq as a gather over the node's modes (at most NODE_MODES per component,
+            # ascending: the sums a scatter mode by mode would form, without atomics)
+            for k in ti.static(range(2)):
+                for s in ti.static(range(NODE_MODES)):
+                    slot = (2 * i + k) * NODE_MODES + s
+                    m = node_mode[slot]
+                    if m >= 0:
+                        u[k] += mode_state[m][MODE_DU] * node_mode_weight[slot]
+        if not (ti.math.isinf(u).any() or ti.math.isnan(u).any() or ti.math.isnan(r).any()):
+            node_v[i] = v
+            node_u[i] = u
+        elif diag[part + D.P_NONFINITE] == 0.0:
+            diag[part + D.P_NONFINITE] = i + 1
+        node_r_prev[i] = r
+    diag[part + D.P_RES2] += res2
+    diag[part + D.P_KE] += ke
+    diag[part + D.P_KE_MID] += ke_mid
+    diag[part + D.P_REF2] += ref2
+
+
+@ti.func
+def _step(
+    t,
     do_search,
     node_X: ti.template(),
     node_u: ti.template(),
     node_v: ti.template(),
     node_r: ti.template(),
+    node_r_prev: ti.template(),
+    node_inv_mass: ti.template(),
+    node_group: ti.template(),
     node_slot_start: ti.template(),
     node_slot_index: ti.template(),
     slot_force: ti.template(),
@@ -173,6 +534,12 @@ def _forces(
     slave_neighbors: ti.template(),
     node_normal: ti.template(),
     node_contact_k: ti.template(),
+    node_contact_mass: ti.template(),
+    mode_group: ti.template(),
+    mode_group_dof: ti.template(),
+    mode_state: ti.template(),
+    node_mode: ti.template(),
+    node_mode_weight: ti.template(),
     surf_seg_nodes: ti.template(),
     surf_seg_body: ti.template(),
     surf_seg_offset: ti.template(),
@@ -187,17 +554,28 @@ def _forces(
     diag: ti.template(),
     viscous: ti.template(),
 ):
-    """r = f_ext - f_int at the current state into node_r; energies and contact sums into diag.
-    `viscous` (compile time): the Prony terms are compiled in (true dynamics only)."""
-    _reset_step_diag(diag)
+    """One step, thread t's share: the contact search, solid forces, nodal gather and node
+    update over its slice of slaves, element blocks and nodes; the gas cells, membranes and
+    bending on the last thread, alongside; contact forces, coarse-mode residuals and the
+    damping on thread 0, between barriers (the few contacts and modes: parallel pieces would
+    cost more barriers than they save). With iparams[I_MOVE] = 0 only the forces."""
+    n_thread = iparams[I_THREADS]
+    part = D.DIAG_HEAD + t * D.N_PART  # this thread's partial sums
+    if t == 0:
+        _reset_step_diag(diag)
+    _barrier(iparams, diag)
     visc_mode = iparams[I_VISCO_MODE]
     if iparams[I_MOVE] == 0 and visc_mode != VISCO_INIT:
         visc_mode = VISCO_OFF  # evaluating only: leave the viscous history alone
     plate_y = 0.0
     if iparams[I_DYNAMIC] != 0:
         plate_y = plate_motion[int(diag[D.D_STEPS]) - iparams[I_TABLE_START]]
+    slave_lo, slave_hi = _span(iparams[I_SLAVES], t, n_thread)
+    node_lo, node_hi = _span(iparams[I_NODES], t, n_thread)
+    block_lo, block_hi = _span(_n_blocks(iparams, lane_elem), t, n_thread)
     contact_search(
-        iparams[I_SLAVES],
+        slave_lo,
+        slave_hi,
         do_search,
         node_X,
         node_u,
@@ -215,7 +593,9 @@ def _forces(
         iparams[I_SELF_EXCLUDE],
     )
     solid_forces(
-        _n_blocks(iparams, lane_elem),
+        block_lo,
+        block_hi,
+        part,
         node_u,
         elem_nodes,
         lane_elem,
@@ -237,309 +617,130 @@ def _forces(
         visc_coeff,
         viscous,
     )
-    cell_areas(iparams[I_CELLS], node_X, node_u, seg_nodes, cell_seg_range, cell_origin, cell_area, diag)
-    gas_pressures(
-        iparams[I_CELLS], cell_group, cell_area, group_params, cell_pressure, fparams[F_P_AT], fparams[F_GAMMA], diag
-    )
-    membrane_forces(
-        iparams[I_SEGS],
-        node_X,
-        node_u,
-        seg_nodes,
-        seg_rest_length,
-        seg_tension_coeff,
-        seg_cell,
-        cell_pressure,
-        slot_force,
-        iparams[I_SLOT_SEG],
-        diag,
-    )
-    bending_forces(
-        iparams[I_HINGES],
-        node_X,
-        node_u,
-        hinge_nodes,
-        hinge_rest,
-        hinge_stiffness,
-        hinge_mirror,
-        slot_force,
-        iparams[I_SLOT_HINGE],
-        diag,
-    )
-    _gather(iparams[I_NODES], node_slot_start, node_slot_index, slot_force, node_r, node_contact_k)
-    node_normals(iparams[I_SLAVES], node_X, node_u, slave_node, slave_neighbors, node_normal)
-    probe_center = ti.Vector([fparams[F_PROBE_X], fparams[F_PROBE_Y]])
-    contact_forces(
-        iparams[I_SLAVES],
-        node_X,
-        node_u,
-        node_v,
-        node_r,
-        slave_node,
-        slave_body,
-        slave_flags,
-        slave_length,
-        slave_offset,
-        slave_candidate,
-        slave_friction,
-        slave_friction_start,
-        slave_slip,
-        surf_seg_nodes,
-        surf_seg_body,
-        surf_seg_offset,
-        node_normal,
-        node_contact_k,
-        fparams[F_PENALTY],
-        fparams[F_MU],
-        fparams[F_DT],
-        plate_y,
-        probe_center,
-        fparams[F_PROBE_R],
-        iparams[I_PROBE],
-        fparams[F_DEPTH_MAX],
-        fparams[F_CONTACT_SMOOTH],
-        iparams[I_SEGMENT_NORMALS],
-        iparams[I_FINGER_NODES],
-        iparams[I_MODES],
-        diag,
-    )
-
-
-@ti.func
-def _mode_residuals(
-    n_mode,
-    mode_group: ti.template(),
-    mode_group_dof: ti.template(),
-    node_mode_weight: ti.template(),
-    mode_state: ti.template(),
-    node_r: ti.template(),
-    node_contact_k: ti.template(),
-    contact_mass,
-    serial: ti.template(),
-):
-    """Each coarse mode's residual Phi_j . r into MODE_G, and its mass grown, as the fine masses
-    are, to its share of the contact stiffness: the Gershgorin row of Phi_j^T K_c [I Phi] is at
-    most sum_i |Phi_ij| c_i (MODE_C), with c_i the contact rows of node i in the augmented system
-    that `contact_forces` accumulates (`contact_mass` holds mass_safety / 4).
-
-    By mode group (`device.node_mode_tables`): each dof is read once and feeds its group's four
-    modes in registers; a mode-major pass read every dof once per mode, jumping between the
-    nodes of each hat (18 against ~3 ns per element-step at 32k elements). The group loop is
-    serial in both launch modes (few groups, no atomics, the same sums)."""
-    for j in range(n_mode):
-        mode_state[j][MODE_G] = 0.0
-        mode_state[j][MODE_C] = 0.0
-    n_group = ti.select(n_mode > 0, mode_group.shape[0] - 1, 0)
-    if ti.static(not serial):
-        ti.loop_config(serialize=True)
-    for grp in range(n_group):
-        g = ti.Vector.zero(float, NODE_MODES)
-        c = ti.Vector.zero(float, NODE_MODES)
-        for k in range(mode_group[grp, 0], mode_group[grp + 1, 0]):
-            dof = mode_group_dof[k]
-            r = node_r[dof >> 1][dof & 1]
-            ck = node_contact_k[dof >> 1]
-            for s in ti.static(range(NODE_MODES)):
-                w = node_mode_weight[dof * NODE_MODES + s]
-                g[s] += w * r
-                c[s] += ti.abs(w) * ck
-        for s in ti.static(range(NODE_MODES)):
-            m = mode_group[grp, 1 + s]
-            if m >= 0:
-                mode_state[m][MODE_G] += g[s]
-                mode_state[m][MODE_C] += c[s]
-    for j in range(n_mode):
-        st = mode_state[j]
-        need = contact_mass * st[MODE_C]
-        if need > st[MODE_CONTACT_MASS] and st[MODE_INV_MASS] > 0.0:
-            st[MODE_INV_MASS] = 1.0 / (1.0 / st[MODE_INV_MASS] + need - st[MODE_CONTACT_MASS])
-            st[MODE_CONTACT_MASS] = need
-        mode_state[j] = st
-
-
-@ti.func
-def _mode_node(j, mode_group: ti.template(), mode_group_dof: ti.template()):
-    """A node that mode j moves (for the diagnostic of a non-finite mode coordinate)."""
-    node = 0
-    for grp in range(mode_group.shape[0] - 1):
-        for s in ti.static(range(NODE_MODES)):
-            if mode_group[grp, 1 + s] == j:
-                node = mode_group_dof[mode_group[grp, 0]] >> 1
-    return node
-
-
-@ti.func
-def _update(
-    node_u: ti.template(),
-    node_v: ti.template(),
-    node_r: ti.template(),
-    node_r_prev: ti.template(),
-    node_inv_mass: ti.template(),
-    node_contact_k: ti.template(),
-    node_contact_mass: ti.template(),
-    node_group: ti.template(),
-    mode_group: ti.template(),
-    mode_group_dof: ti.template(),
-    mode_state: ti.template(),
-    node_mode: ti.template(),
-    node_mode_weight: ti.template(),
-    plate_motion: ti.template(),
-    fparams: ti.template(),
-    iparams: ti.template(),
-    diag: ti.template(),
-    serial: ti.template(),
-):
-    n_node = iparams[I_NODES]
-    n_mode = iparams[I_MODES]
-    dt = fparams[F_DT]
-    mode = iparams[I_DAMPING]
-    start = 0.5 if diag[D.D_STEPS] == 0.0 else 1.0  # central difference from rest: half a step first
-    contact_mass = fparams[F_CONTACT_MASS]
-    _mode_residuals(
-        n_mode, mode_group, mode_group_dof, node_mode_weight, mode_state, node_r, node_contact_k, contact_mass, serial
-    )
-    if mode == DAMP_ADAPTIVE:
-        # Rayleigh quotient of the current motion: r(n) - r(n-1) = -K v(n-1/2) dt, so
-        # omega^2 = -sum (dr . v) / (dt sum m v^2); the motion left late in an increment is the
-        # slowest mode, so c = 2 omega damps it critically (Underwood's idea, without dividing
-        # by small per-dof velocities)
-        rq_num = 0.0  # local sums (reductions), written to diag once
-        rq_den = 0.0
-        for i in range(n_node):
-            im = node_inv_mass[i]
-            dr = node_r[i] - node_r_prev[i]
-            v = node_v[i]
-            for k in ti.static(range(2)):
-                if im[k] > 0.0:
-                    rq_num += -dr[k] * v[k] / dt
-                    rq_den += v[k] * v[k] / im[k]
-        for j in range(n_mode):
-            # the coarse modes' share: the sum stays the quadratic form of the physical
-            # velocity v + Phi q' (their residual is Phi^T r)
-            st = mode_state[j]
-            if st[MODE_INV_MASS] > 0.0:
-                rq_num += -(st[MODE_G] - st[MODE_R]) * st[MODE_V] / dt
-                rq_den += st[MODE_V] * st[MODE_V] / st[MODE_INV_MASS]
-        diag[D.D_RQ_NUM] = rq_num
-        diag[D.D_RQ_DEN] = rq_den
-    c = fparams[F_DAMP_FIXED]
-    if mode == DAMP_ADAPTIVE:
-        # The estimates are noisy (contact on/off; round-off, whose share grows like 1/|v| as the
-        # motion dies out) while the lowest mode changes slowly: smooth them geometrically,
-        # omega2 <- omega2 (est / omega2)^0.05, and within an increment never let omega2 rise
-        # above 4x its lowest value so far (a new contact stiffens the slowest mode modestly;
-        # noise alone would keep raising it and overdamp the slow mode).
-        num = diag[D.D_RQ_NUM]
-        den = diag[D.D_RQ_DEN]
-        w2 = diag[D.D_OMEGA2]
-        if num > 0.0 and den > 0.0:
-            est = num / den
-            if w2 <= 0.0:
-                w2 = est
-                diag[D.D_OMEGA2_MIN] = est
-            else:
-                w2 = ti.min(w2 * ti.pow(est / w2, 0.05), 4.0 * diag[D.D_OMEGA2_MIN])
-                diag[D.D_OMEGA2_MIN] = ti.min(diag[D.D_OMEGA2_MIN], w2)
-        diag[D.D_OMEGA2] = w2
-        c = ti.min(2.0 * ti.sqrt(ti.max(w2, 0.0)), fparams[F_DAMP_MAX])
-    elif mode == DAMP_NONE:
-        c = 0.0
-    diag[D.D_DAMP] = c
-    plate_v = 0.0
-    bone_v = 0.0
-    if iparams[I_DYNAMIC] != 0:
-        k_tab = int(diag[D.D_STEPS]) - iparams[I_TABLE_START]
-        plate_v = (plate_motion[k_tab + 1] - plate_motion[k_tab]) / dt
-        diag[D.D_PLATE_Y] = plate_motion[k_tab + 1]
-        if iparams[I_BONE_RIGID] != 0:
-            # the bone's equation of motion: M a = (force of the tissue on the bone) - push
-            fy = 0.0
-            for i in range(n_node):
-                if node_group[i] == D.GROUP_BONE:
-                    fy += node_r[i][1]
-            im_b = fparams[F_BONE_INV_MASS]
-            cd = c * dt
-            bone_v = ((2.0 - cd) * diag[D.D_BONE_V] + 2.0 * start * dt * (fy - fparams[F_BONE_PUSH]) * im_b) / (
-                2.0 + cd
+    if t == n_thread - 1:
+        cell_areas(iparams[I_CELLS], node_X, node_u, seg_nodes, cell_seg_range, cell_origin, cell_area, diag)
+        gas_pressures(
+            iparams[I_CELLS],
+            cell_group,
+            cell_area,
+            group_params,
+            cell_pressure,
+            fparams[F_P_AT],
+            fparams[F_GAMMA],
+            diag,
+        )
+        membrane_forces(
+            iparams[I_SEGS],
+            node_X,
+            node_u,
+            seg_nodes,
+            seg_rest_length,
+            seg_tension_coeff,
+            seg_cell,
+            cell_pressure,
+            slot_force,
+            iparams[I_SLOT_SEG],
+            diag,
+        )
+        bending_forces(
+            iparams[I_HINGES],
+            node_X,
+            node_u,
+            hinge_nodes,
+            hinge_rest,
+            hinge_stiffness,
+            hinge_mirror,
+            slot_force,
+            iparams[I_SLOT_HINGE],
+            diag,
+        )
+    _barrier(iparams, diag)
+    _gather(node_lo, node_hi, node_slot_start, node_slot_index, slot_force, node_r, node_contact_k)
+    node_normals(slave_lo, slave_hi, node_X, node_u, slave_node, slave_neighbors, node_normal)
+    _barrier(iparams, diag)
+    if t == 0:
+        contact_forces(
+            iparams[I_SLAVES],
+            node_X,
+            node_u,
+            node_v,
+            node_r,
+            slave_node,
+            slave_body,
+            slave_flags,
+            slave_length,
+            slave_offset,
+            slave_candidate,
+            slave_friction,
+            slave_friction_start,
+            slave_slip,
+            surf_seg_nodes,
+            surf_seg_body,
+            surf_seg_offset,
+            node_normal,
+            node_contact_k,
+            fparams[F_PENALTY],
+            fparams[F_MU],
+            fparams[F_DT],
+            plate_y,
+            ti.Vector([fparams[F_PROBE_X], fparams[F_PROBE_Y]]),
+            fparams[F_PROBE_R],
+            iparams[I_PROBE],
+            fparams[F_DEPTH_MAX],
+            fparams[F_CONTACT_SMOOTH],
+            iparams[I_SEGMENT_NORMALS],
+            iparams[I_FINGER_NODES],
+            iparams[I_MODES],
+            diag,
+        )
+    _barrier(iparams, diag)
+    if iparams[I_MOVE] != 0:
+        start = 0.5 if diag[D.D_STEPS] == 0.0 else 1.0  # central difference from rest: half a step first
+        if t == 0:
+            _mode_residuals(
+                iparams[I_MODES],
+                mode_group,
+                mode_group_dof,
+                node_mode_weight,
+                mode_state,
+                node_r,
+                node_contact_k,
+                fparams[F_CONTACT_MASS],
             )
-            diag[D.D_BONE_V] = bone_v
-            diag[D.D_BONE_U] += dt * bone_v
-    cd = c * dt
-    inv_2_cd = 1.0 / (2.0 + cd)
-    res2 = 0.0
-    ke = 0.0
-    ke_mid = 0.0
-    ref2 = 0.0
-    for j in range(n_mode):
-        # coarse modes (relaxation only): the same update for q; the node loop below adds
-        # Phi dq to u
-        st = mode_state[j]
-        st[MODE_DU] = 0.0
-        im = st[MODE_INV_MASS]
-        if im > 0.0:
-            g = st[MODE_G]
-            q_old = st[MODE_V]
-            q = ((2.0 - cd) * q_old + 2.0 * start * dt * g * im) / (2.0 + cd)
-            if ti.math.isnan(q) or ti.math.isinf(q):
-                diag[D.D_NONFINITE] = _mode_node(j, mode_group, mode_group_dof) + 1
-            else:
-                ke += 0.5 * q * q / im
-                ke_mid += 0.5 * q_old * q / im
-                st[MODE_V] = q
-                st[MODE_R] = g
-                st[MODE_DU] = dt * q
-        mode_state[j] = st
-    for i in range(n_node):
-        im = node_inv_mass[i]
-        need = contact_mass * node_contact_k[i]
-        if need > node_contact_mass[i]:
-            # relaxation: the node's mass takes its share of the contact stiffness it now feels
-            # (masses only grow within an increment, so the step stays stable)
-            for k in ti.static(range(2)):
-                if im[k] > 0.0:
-                    im[k] = 1.0 / (1.0 / im[k] + need - node_contact_mass[i])
-            node_inv_mass[i] = im
-            node_contact_mass[i] = need
-        r = node_r[i]
-        v = node_v[i]
-        grp = node_group[i]
-        for k in ti.static(range(2)):
-            if im[k] > 0.0:
-                v_old = v[k]
-                v[k] = ((2.0 - cd) * v[k] + 2.0 * start * dt * r[k] * im[k]) * inv_2_cd
-                res2 += r[k] * r[k]
-                half_mv = 0.5 * v[k] / im[k]  # one division (their latency dominated the loop)
-                ke += half_mv * v[k]
-                ke_mid += half_mv * v_old
-            else:
-                v[k] = 0.0  # held, or moving with the plate (seams) or the rigid bone, vertically
-                if k == 1 and grp == D.GROUP_SUPPORT:
-                    v[k] = plate_v
-                if k == 1 and grp == D.GROUP_BONE:
-                    v[k] = bone_v
-                diag[D.D_REACT + 2 * grp + k] += -r[k]
-                ref2 += r[k] * r[k]
-        u = node_u[i] + dt * v
-        if n_mode > 0:
-            # u += Phi dq as a gather over the node's modes (at most NODE_MODES per component,
-            # ascending: the sums a scatter mode by mode would form, but no atomics in parallel)
-            for k in ti.static(range(2)):
-                for s in ti.static(range(NODE_MODES)):
-                    slot = (2 * i + k) * NODE_MODES + s
-                    m = node_mode[slot]
-                    if m >= 0:
-                        u[k] += mode_state[m][MODE_DU] * node_mode_weight[slot]
-        if not (ti.math.isinf(u).any() or ti.math.isnan(u).any() or ti.math.isnan(r).any()):
-            node_v[i] = v
-            node_u[i] = u
-        else:
-            diag[D.D_NONFINITE] = i + 1
-        node_r_prev[i] = r
-    diag[D.D_RES2] += res2
-    diag[D.D_KE] += ke
-    diag[D.D_KE_MID] += ke_mid
-    diag[D.D_REF2] += ref2
-    diag[D.D_STEPS] += 1.0
+        _node_sums(
+            node_lo, node_hi, part, node_v, node_r, node_r_prev, node_inv_mass, node_group, fparams, iparams, diag
+        )
+        _barrier(iparams, diag)
+        if t == 0:
+            _damping_and_modes(start, mode_group, mode_group_dof, mode_state, fparams, iparams, diag)
+        _barrier(iparams, diag)
+        _update_nodes(
+            node_lo,
+            node_hi,
+            part,
+            start,
+            node_u,
+            node_v,
+            node_r,
+            node_r_prev,
+            node_inv_mass,
+            node_contact_k,
+            node_contact_mass,
+            node_group,
+            mode_state,
+            node_mode,
+            node_mode_weight,
+            plate_motion,
+            fparams,
+            iparams,
+            diag,
+        )
+    _barrier(iparams, diag)
+    if t == 0:
+        _combine_partials(n_thread, diag)
+        if iparams[I_MOVE] != 0:
+            diag[D.D_STEPS] += 1.0
+    _barrier(iparams, diag)
 
 
 @ti.kernel
@@ -608,173 +809,88 @@ def advance(
     iparams: nd,
     diag: nd,
     n_steps: ti.i32,
-    serial: ti.template(),
     viscous: ti.template(),
 ):
-    if ti.static(serial):
-        ti.loop_config(serialize=True)
-        for _ in range(n_steps):
-            if diag[D.D_NONFINITE] == 0.0 and diag[D.D_BAD_CELL] == 0.0:
-                do_search = int(diag[D.D_STEPS]) % iparams[I_SEARCH_INTERVAL] == 0
-                _forces(
-                    do_search,
-                    node_X,
-                    node_u,
-                    node_v,
-                    node_r,
-                    node_slot_start,
-                    node_slot_index,
-                    slot_force,
-                    elem_nodes,
-                    lane_elem,
-                    block_model,
-                    lane_grad,
-                    lane_weight,
-                    lane_dX,
-                    lane_area0,
-                    lane_params,
-                    elem_J,
-                    seg_nodes,
-                    seg_rest_length,
-                    seg_tension_coeff,
-                    seg_cell,
-                    hinge_nodes,
-                    hinge_rest,
-                    hinge_stiffness,
-                    hinge_mirror,
-                    cell_seg_range,
-                    cell_origin,
-                    cell_group,
-                    group_params,
-                    cell_area,
-                    cell_pressure,
-                    slave_node,
-                    slave_body,
-                    slave_flags,
-                    slave_length,
-                    slave_offset,
-                    slave_candidate,
-                    slave_friction,
-                    slave_friction_start,
-                    slave_slip,
-                    slave_neighbors,
-                    node_normal,
-                    node_contact_k,
-                    surf_seg_nodes,
-                    surf_seg_body,
-                    surf_seg_offset,
-                    body_node_range,
-                    body_closed,
-                    plate_motion,
-                    elem_visc_S,
-                    elem_visc_Q,
-                    visc_coeff,
-                    fparams,
-                    iparams,
-                    diag,
-                    viscous,
-                )
-                if iparams[I_MOVE] != 0:
-                    _update(
+    """n_steps steps (or, with iparams[I_MOVE] = 0, one evaluation of the forces) on
+    iparams[I_THREADS] threads. The kernel's parallel loop has THREAD_STRIDE iterations per
+    thread, of which only the first works: Taichi's CPU backend hands out such a loop in chunks
+    of 512 iterations, so the workers land in different chunks and run at once (measured; a
+    launch whose threads do not meet ends with D_THREADS_LOST instead of hanging)."""
+    for k in range(iparams[I_THREADS] * THREAD_STRIDE):
+        if k % THREAD_STRIDE == 0:
+            t = k // THREAD_STRIDE
+            for _ in range(n_steps):
+                if diag[D.D_NONFINITE] == 0.0 and diag[D.D_BAD_CELL] == 0.0 and diag[D.D_THREADS_LOST] == 0.0:
+                    do_search = int(diag[D.D_STEPS]) % iparams[I_SEARCH_INTERVAL] == 0
+                    _step(
+                        t,
+                        do_search,
+                        node_X,
                         node_u,
                         node_v,
                         node_r,
                         node_r_prev,
                         node_inv_mass,
+                        node_group,
+                        node_slot_start,
+                        node_slot_index,
+                        slot_force,
+                        elem_nodes,
+                        lane_elem,
+                        block_model,
+                        lane_grad,
+                        lane_weight,
+                        lane_dX,
+                        lane_area0,
+                        lane_params,
+                        elem_J,
+                        seg_nodes,
+                        seg_rest_length,
+                        seg_tension_coeff,
+                        seg_cell,
+                        hinge_nodes,
+                        hinge_rest,
+                        hinge_stiffness,
+                        hinge_mirror,
+                        cell_seg_range,
+                        cell_origin,
+                        cell_group,
+                        group_params,
+                        cell_area,
+                        cell_pressure,
+                        slave_node,
+                        slave_body,
+                        slave_flags,
+                        slave_length,
+                        slave_offset,
+                        slave_candidate,
+                        slave_friction,
+                        slave_friction_start,
+                        slave_slip,
+                        slave_neighbors,
+                        node_normal,
                         node_contact_k,
                         node_contact_mass,
-                        node_group,
                         mode_group,
                         mode_group_dof,
                         mode_state,
                         node_mode,
                         node_mode_weight,
+                        surf_seg_nodes,
+                        surf_seg_body,
+                        surf_seg_offset,
+                        body_node_range,
+                        body_closed,
                         plate_motion,
+                        elem_visc_S,
+                        elem_visc_Q,
+                        visc_coeff,
                         fparams,
                         iparams,
                         diag,
-                        serial,
+                        viscous,
                     )
-    else:
-        do_search = int(diag[D.D_STEPS]) % iparams[I_SEARCH_INTERVAL] == 0
-        _forces(
-            do_search,
-            node_X,
-            node_u,
-            node_v,
-            node_r,
-            node_slot_start,
-            node_slot_index,
-            slot_force,
-            elem_nodes,
-            lane_elem,
-            block_model,
-            lane_grad,
-            lane_weight,
-            lane_dX,
-            lane_area0,
-            lane_params,
-            elem_J,
-            seg_nodes,
-            seg_rest_length,
-            seg_tension_coeff,
-            seg_cell,
-            hinge_nodes,
-            hinge_rest,
-            hinge_stiffness,
-            hinge_mirror,
-            cell_seg_range,
-            cell_origin,
-            cell_group,
-            group_params,
-            cell_area,
-            cell_pressure,
-            slave_node,
-            slave_body,
-            slave_flags,
-            slave_length,
-            slave_offset,
-            slave_candidate,
-            slave_friction,
-            slave_friction_start,
-            slave_slip,
-            slave_neighbors,
-            node_normal,
-            node_contact_k,
-            surf_seg_nodes,
-            surf_seg_body,
-            surf_seg_offset,
-            body_node_range,
-            body_closed,
-            plate_motion,
-            elem_visc_S,
-            elem_visc_Q,
-            visc_coeff,
-            fparams,
-            iparams,
-            diag,
-            viscous,
-        )
-        _update(
-            node_u,
-            node_v,
-            node_r,
-            node_r_prev,
-            node_inv_mass,
-            node_contact_k,
-            node_contact_mass,
-            node_group,
-            mode_group,
-            mode_group_dof,
-            mode_state,
-            node_mode,
-            node_mode_weight,
-            plate_motion,
-            fparams,
-            iparams,
-            diag,
-            serial,
-        )
+            _leave(t, iparams, diag)
 
 
 @ti.kernel
