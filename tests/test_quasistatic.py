@@ -80,23 +80,24 @@ def test_f32_matches_f64_within_1_percent(single):
 def test_runs_are_deterministic_across_repeats_and_threads(single):
     """For a given thread count a run is bitwise reproducible: nodal forces are gathered, not
     atomically added, and the step kernel's threads add their partial sums in thread order.
-    One and two kernel threads (`single`: the scene's threads: 2) differ in the round-off of
-    those sums only (measured at the default mesh: forces 2.9e-11 N/m, u 9.9e-14 m apart, the same
-    steps); the test allows 1e-9 relative."""
+    One and two kernel threads differ in the round-off of those sums only (measured at the
+    default mesh: forces 2.9e-11 N/m, u 9.9e-14 m apart, the same steps); the test allows 1e-9
+    relative. `single` has threads: 2 on a mesh below the `parallel: auto` threshold: one
+    kernel thread, as with threads: 1."""
     one = run("single_bubble", "solver.threads=1")
     again = run("single_bubble", "solver.threads=1")
-    two_again = run("single_bubble")
-    serial = run("single_bubble", "solver.parallel=serial")
-    assert single.summary["solver"]["kernel_threads"] == 2
-    assert serial.summary["solver"]["kernel_threads"] == one.summary["solver"]["kernel_threads"] == 1
+    two = run("single_bubble", "solver.parallel=parallel")
+    two_again = run("single_bubble", "solver.parallel=parallel")
+    assert single.summary["solver"]["kernel_threads"] == one.summary["solver"]["kernel_threads"] == 1
+    assert two.summary["solver"]["kernel_threads"] == 2
     np.testing.assert_array_equal(again.force, one.force)
     np.testing.assert_array_equal(again.frames_u, one.frames_u)
-    np.testing.assert_array_equal(two_again.force, single.force)
-    np.testing.assert_array_equal(two_again.frames_u, single.frames_u)
-    np.testing.assert_array_equal(serial.force, one.force)  # one kernel thread, whatever the pool
-    assert single.summary["total_steps"] == one.summary["total_steps"]
-    np.testing.assert_allclose(single.force[1:], one.force[1:], rtol=1e-9)
-    np.testing.assert_allclose(single.frames_u, one.frames_u, rtol=0, atol=1e-9 * np.abs(one.frames_u).max())
+    np.testing.assert_array_equal(single.force, one.force)  # one kernel thread, whatever the pool
+    np.testing.assert_array_equal(two_again.force, two.force)
+    np.testing.assert_array_equal(two_again.frames_u, two.frames_u)
+    assert two.summary["total_steps"] == one.summary["total_steps"]
+    np.testing.assert_allclose(two.force[1:], one.force[1:], rtol=1e-9)
+    np.testing.assert_allclose(two.frames_u, one.frames_u, rtol=0, atol=1e-9 * np.abs(one.frames_u).max())
 
 
 def test_double_bubble_half_model_runs():

@@ -389,10 +389,11 @@ class Solver:
         lo=0.0,
         lo_open=True,
     )
-    parallel: Literal["auto", "serial"] = _f(
+    parallel: Literal["auto", "serial", "parallel"] = _f(
         "auto",
-        "auto: the step kernel runs on `threads` threads (at most the usable cores), which meet at barriers "
-        "within each step (faster than one thread at every mesh measured, 210 to 32,096 elements); serial: on one",
+        "parallel: the step kernel runs on `threads` threads (at most the usable cores), which meet at barriers "
+        "within each step; serial: on one; auto: parallel from 1,000 elements, serial below (measured: "
+        "docs/performance.md)",
     )
     extrapolate: bool = _f(True, "start each increment from an extrapolation of the last converged states")
     extrapolation_order: int = _f(

@@ -36,14 +36,25 @@ from .runtime import without_ir_optimisation
 from .scene import Solver as SolverSpec
 
 
-def kernel_threads(spec: SolverSpec) -> int:
+# `parallel: auto` runs the step kernel on `threads` threads from this many elements, on one
+# below. Measured on a 2-vCPU machine (docs/performance.md), ns per element-step, one / two
+# kernel threads: relaxation at 2,242 elements 145.6 / 89.3 (medians, alternating runs), at
+# 580 elements 17 % faster on two; the vibration scene (580 elements, ~60-600 steps per launch)
+# 130 s on one thread against 134-142 s on two. Below it one thread also spares the spinning.
+THREADS_FROM_ELEMENTS = 1_000
+
+
+def kernel_threads(spec: SolverSpec, n_elems: int) -> int:
     """Threads for the step kernel: `threads`, but never more than the Taichi runtime's thread
     pool, the cores this process may use or diag.MAX_THREADS (the kernel's threads wait for each
-    other at barriers, so each needs a core of its own); 1 off the CPU and with `parallel: serial`."""
+    other at barriers, so each needs a core of its own); 1 off the CPU, with `parallel: serial`
+    and with `parallel: auto` below THREADS_FROM_ELEMENTS elements."""
     import taichi as ti
 
     cfg = ti.lang.impl.current_cfg()
     if cfg.arch != ti.cpu or spec.parallel == "serial":
+        return 1
+    if spec.parallel == "auto" and n_elems < THREADS_FROM_ELEMENTS:
         return 1
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     return max(1, min(spec.threads, cfg.cpu_max_num_threads, cores, D.MAX_THREADS))
@@ -107,7 +118,7 @@ def configure_device(dev: DeviceArrays, m: Model, s) -> float:
         SLOT_SEG=m.slot_seg_base,
         SLOT_HINGE=m.slot_hinge_base,
         MOVE=1,
-        THREADS=kernel_threads(s.solver),
+        THREADS=kernel_threads(s.solver, m.n_elems),
     )
     moduli = list(np.abs(m.material_params[:, :3]).ravel()) + [kt / 0.3e-3 for kt in m.seg_tension_coeff[:1]]
     return 1e-9 * max(moduli + [1.0]) * h
