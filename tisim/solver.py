@@ -23,6 +23,7 @@ import os
 from dataclasses import dataclass
 
 import numpy as np
+import taichi as ti
 
 from .coarse import CoarseMassBound, hat_modes
 from .device import DeviceArrays
@@ -34,7 +35,6 @@ from .mesh.fingertip import LAYER_NAMES
 from .model import Model
 from .runtime import without_ir_optimisation
 from .scene import Solver as SolverSpec
-
 
 # `parallel: auto` runs the step kernel on `threads` threads from this many elements, on one
 # below. Measured on a 2-vCPU machine (docs/performance.md), ns per element-step, one / two
@@ -49,8 +49,6 @@ def kernel_threads(spec: SolverSpec, n_elems: int) -> int:
     pool, the cores this process may use or diag.MAX_THREADS (the kernel's threads wait for each
     other at barriers, so each needs a core of its own); 1 off the CPU, with `parallel: serial`
     and with `parallel: auto` below THREADS_FROM_ELEMENTS elements."""
-    import taichi as ti
-
     cfg = ti.lang.impl.current_cfg()
     if cfg.arch != ti.cpu or spec.parallel == "serial":
         return 1

@@ -425,7 +425,7 @@ def _update_nodes(
     if iparams[I_DYNAMIC] != 0:
         k_tab = int(diag[D.D_STEPS]) - iparams[I_TABLE_START]
         plate_v = (plate_motion[k_tab + 1] - plate_motion[k_tab]) / dt
-        if part == D.DIAG_HEAD:
+        if part == D.DIAG_HEAD:  # thread 0's partials: one thread writes the plate position
             diag[D.D_PLATE_Y] = plate_motion[k_tab + 1]
         if iparams[I_BONE_RIGID] != 0:
             bone_v = diag[D.D_BONE_V]
