@@ -1,13 +1,16 @@
-"""Penalty contact with the rigid plate: force balance, closed-form compression, Coulomb sliding."""
+"""Penalty contact with the rigid plate: force balance, closed-form compression, Coulomb sliding;
+the nearest-segment search against a search over every segment."""
 
 import numpy as np
 import pytest
 
-from conftest import Harness, fd_gradient, solid_part
+from conftest import SCENES, Harness, fd_gradient, solid_part
 from test_elements import mooney_rivlin_P11
 from tisim.kernels import diag as D
+from tisim.kernels import step as K
+from tisim.kernels.contact import FLAG_MEMBRANE, FLAG_SKIN, SEARCH_BOX
 from tisim.mesh.block import block_boundary, block_mesh
-from tisim.model import assemble
+from tisim.model import assemble, build_model
 from tisim.scene import MooneyRivlin, load_scene
 
 MAT = MooneyRivlin(c10=8e3, c01=2e3, bulk_modulus=50 * 20e3)
@@ -110,3 +113,67 @@ def test_relaxation_refuses_to_run_with_the_prony_terms_on():
     h.dev.set_params(VISCO_MODE=1)
     with pytest.raises(RuntimeError, match="the Prony terms are on"):
         h.solve(np.zeros((model.n_nodes, 2)))
+
+
+def _nearest_segments(model, x_all, previous, radius, self_exclude):
+    """Effective distances (m) of every surface segment per slave and search column, as the
+    search rule defines them over all segments: distance to the segment, less the keep-margin for
+    the slave's current candidate; inf where the column does not apply or the segment is too near
+    along the slave's own membrane."""
+    margin = 1e-3 * radius
+    segs, n_skin = model.surf_seg_nodes, model.n_skin_seg
+    a, b = x_all[segs[:, 0]], x_all[segs[:, 1]]
+    t = b - a
+    out = np.full((len(model.slave_node), 2, len(segs)), np.inf)
+    for p, n in enumerate(model.slave_node):
+        x = x_all[n]
+        xi = np.clip(((x - a) * t).sum(1) / (t * t).sum(1), 0.0, 1.0)
+        d = np.linalg.norm(x - (a + xi[:, None] * t), axis=1)
+        for col, flag, cols in ((0, FLAG_SKIN, slice(0, n_skin)), (1, FLAG_MEMBRANE, slice(n_skin, len(segs)))):
+            if not model.slave_flags[p] & flag:
+                continue
+            dc = d.copy()
+            q = np.arange(len(segs))
+            dc -= margin * (q == previous[p, col])
+            if col == 1:
+                body = model.slave_body[p]
+                start, count, closed = model.body_chain[body]
+                for e in (0, 1):
+                    chain = np.abs((n - start) - (segs[:, e] - start))
+                    if closed:
+                        chain = np.minimum(chain, count - chain)
+                    dc[(model.surf_seg_body == body) & (chain <= self_exclude)] = np.inf
+            out[p, col, cols] = dc[cols]
+    return out
+
+
+def test_box_search_finds_what_a_search_over_every_segment_finds():
+    """The kernel's search, which skips boxes of SEARCH_BOX segments, against the rule applied to
+    every segment, on the single-bubble model with the finger pushed 1 mm into the bubble and every
+    node displaced at random, from random current candidates: each slave's candidate is a nearest
+    segment of its column (to round-off), -1 where none is within the search radius."""
+    scene = load_scene(SCENES / "single_bubble.yaml")
+    model = build_model(scene)
+    assert len(model.surf_seg_nodes) > 8 * SEARCH_BOX  # enough boxes to skip
+    h = Harness(model, scene)
+    rng = np.random.default_rng(7)
+    u = rng.normal(scale=0.2 * model.element_size, size=(model.n_nodes, 2))
+    u[: model.n_finger_nodes, 1] -= 1e-3
+    previous = rng.integers(-1, len(model.surf_seg_nodes), size=(len(model.slave_node), 2))
+    h.dev.put("slave_candidate", previous)
+    h.residual(u)  # its search runs (step counter 0)
+    found = h.dev.arrays["slave_candidate"].to_numpy()
+    radius = h.dev.fparams[K.F_SEARCH_R]
+    d = _nearest_segments(model, model.node_X + u, previous, radius, h.dev.iparams[K.I_SELF_EXCLUDE])
+    n_found = 0
+    for p in range(len(model.slave_node)):
+        for col in (0, 1):
+            best = d[p, col].min()
+            if not np.isfinite(d[p, col]).any():
+                assert found[p, col] == previous[p, col]  # column not searched
+            elif best < radius * (1 - 1e-9):
+                assert found[p, col] >= 0 and d[p, col, found[p, col]] <= best + 1e-12 * radius, (p, col)
+                n_found += 1
+            elif best > radius * (1 + 1e-9):
+                assert found[p, col] == -1, (p, col)
+    assert n_found > 50  # nontrivial: many slaves near a segment of each kind

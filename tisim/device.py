@@ -13,7 +13,7 @@ import taichi as ti
 
 from .kernels import diag as D
 from .kernels import step as K
-from .kernels.contact import N_KINDS
+from .kernels.contact import N_KINDS, SEARCH_BOX
 from .kernels.solid import LANES
 from .model import Model
 
@@ -39,6 +39,7 @@ _VECTOR = {
     "elem_visc_Q",
     "visc_coeff",
     "mode_state",
+    "surf_box",
 }
 _MODEL_ARRAYS = (
     "node_X",
@@ -67,8 +68,7 @@ _MODEL_ARRAYS = (
     "surf_seg_nodes",
     "surf_seg_body",
     "surf_seg_offset",
-    "body_node_range",
-    "body_closed",
+    "body_chain",
 )
 
 
@@ -78,6 +78,7 @@ _ALWAYS_F64 = {
     "node_u",
     "node_normal",
     "plate_motion",
+    "surf_box",
 }  # geometry; material math stays in the working precision
 
 
@@ -181,6 +182,8 @@ class DeviceArrays:
         self.put("cell_pressure", np.zeros(c))
         self.put("group_params", np.zeros((c, 4)))
         self.put("slave_candidate", -np.ones((p, 2), np.int64))
+        n_box = -(-model.n_skin_seg // SEARCH_BOX) - (-(len(model.surf_seg_nodes) - model.n_skin_seg) // SEARCH_BOX)
+        self.put("surf_box", np.zeros((n_box, 4)))  # bounding boxes of the contact search (kernels.contact)
         self.put("slave_friction", np.zeros((p, N_KINDS)))
         self.put("slave_friction_start", np.zeros((p, N_KINDS)))
         self.put("slave_slip", np.zeros((p, N_KINDS)))

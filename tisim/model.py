@@ -67,8 +67,7 @@ class Model:
     surf_seg_body: np.ndarray  # (Q,) int
     surf_seg_offset: np.ndarray  # (Q,) m
     n_skin_seg: int
-    body_node_range: np.ndarray  # (B, 2) int: [first node, count] per body
-    body_closed: np.ndarray  # (B,) int: 1 if the body's surface is a closed loop
+    body_chain: np.ndarray  # (B, 3) int per body: [first node, count, 1 if its surface is a closed loop]
     penalty: float  # Pa/m: contact penalty per unit area
     # force gather: every element corner, segment end and hinge node owns one slot
     node_slot_start: np.ndarray  # (N + 1,) int
@@ -353,9 +352,8 @@ def assemble(
         sl_len.extend(_tributary(node_X, pairs, len(node_X))[idx].tolist())
         sl_off.extend([b.membrane.thickness / 2] * len(idx))
         sl_nb.extend(_chain_neighbors(idx, g.closed).tolist())
-    body_range = [[0, nf]] + [[s, len(g.node_X)] for s, (g, _) in zip(starts, bubbles)]
-    body_closed = [1 if (solid is not None and solid.surface_closed) else 0] + [
-        1 if g.closed else 0 for g, _ in bubbles
+    body_chain = [[0, nf, 1 if (solid is not None and solid.surface_closed) else 0]] + [
+        [s, len(g.node_X), 1 if g.closed else 0] for s, (g, _) in zip(starts, bubbles)
     ]
 
     # penalty from the stiffest contacting surface: membrane 4 mu (plane-strain E'), or the solid's outer layer
@@ -410,8 +408,7 @@ def assemble(
         surf_seg_body=np.array(surf_body, np.int64),
         surf_seg_offset=np.array(surf_off),
         n_skin_seg=n_skin_seg,
-        body_node_range=np.array(body_range, np.int64),
-        body_closed=np.array(body_closed, np.int64),
+        body_chain=np.array(body_chain, np.int64),
         penalty=penalty,
         node_slot_start=np.concatenate([[0], np.cumsum(counts)]),
         node_slot_index=order,

@@ -34,8 +34,12 @@ couples through them: node a's row is eps l_s |g_a| (|g|_1 + |g|_sigma), |g|_sig
 part of |g|_1 on fingertip nodes (sum_j |g^T Phi_j| <= |g|_sigma, the hats summing to 1
 at a dof), and the same sums bound a mode's row (`step._mode_residuals`).
 
-Candidate master segments come from a brute-force nearest-segment search every
-`search_interval` steps (bodies move little per relaxation step).
+Candidate master segments come from a nearest-segment search every `search_interval`
+steps (bodies move little per relaxation step). The surface segments are taken SEARCH_BOX at a
+time (consecutive indices, skin and membrane segments apart) with the bounding box of their
+current ends (`search_boxes`); a slave skips a box farther than its best distance so far plus
+twice the keep-margin, which no segment inside can beat, so the candidates are those of a
+search over every segment, in the same order (bitwise), at ~1/5 of its pair tests.
 """
 
 import taichi as ti
@@ -56,6 +60,7 @@ from .diag import (
 FLAG_PLATE, FLAG_WALL, FLAG_PROBE, FLAG_SKIN, FLAG_MEMBRANE = 1, 2, 4, 8, 16
 KIND_PLATE, KIND_WALL, KIND_PROBE, KIND_SKIN, KIND_MEMBRANE = 0, 1, 2, 3, 4
 N_KINDS = 5
+SEARCH_BOX = 16  # consecutive surface segments per bounding box of the contact search
 
 
 @ti.func
@@ -80,6 +85,56 @@ def _chain_distance(i, j, count, closed):
 
 
 @ti.func
+def n_search_boxes(n_skin_seg, n_surf_seg):
+    """Boxes of the contact search: those of the skin segments, then those of the membranes'."""
+    return (n_skin_seg + SEARCH_BOX - 1) // SEARCH_BOX + (n_surf_seg - n_skin_seg + SEARCH_BOX - 1) // SEARCH_BOX
+
+
+@ti.func
+def _box_segments(k, n_skin_seg, n_surf_seg):
+    """Segments [lo, hi) of search box k."""
+    n_skin_box = (n_skin_seg + SEARCH_BOX - 1) // SEARCH_BOX
+    lo = k * SEARCH_BOX
+    hi = ti.min(lo + SEARCH_BOX, n_skin_seg)
+    if k >= n_skin_box:
+        lo = n_skin_seg + (k - n_skin_box) * SEARCH_BOX
+        hi = ti.min(lo + SEARCH_BOX, n_surf_seg)
+    return lo, hi
+
+
+@ti.func
+def search_boxes(
+    box_lo,
+    box_hi,
+    n_skin_seg,
+    n_surf_seg,
+    node_X: ti.template(),
+    node_u: ti.template(),
+    surf_seg_nodes: ti.template(),
+    surf_box: ti.template(),
+):
+    """Bounding boxes [x_min, y_min, x_max, y_max] (m) of search boxes box_lo..box_hi - 1 at the
+    current positions, for `contact_search`."""
+    for k in range(box_lo, box_hi):
+        lo, hi = _box_segments(k, n_skin_seg, n_surf_seg)
+        x0 = _x(node_X, node_u, surf_seg_nodes[lo, 0])
+        b = ti.Vector([x0[0], x0[1], x0[0], x0[1]], dt=ti.f64)
+        for q in range(lo, hi):
+            for e in ti.static(range(2)):
+                x = _x(node_X, node_u, surf_seg_nodes[q, e])
+                b = ti.Vector([ti.min(b[0], x[0]), ti.min(b[1], x[1]), ti.max(b[2], x[0]), ti.max(b[3], x[1])])
+        surf_box[k] = b
+
+
+@ti.func
+def _box_within(x, b, reach):
+    """Whether box b comes within distance reach of point x."""
+    dx = ti.max(ti.max(b[0] - x[0], x[0] - b[2]), 0.0)
+    dy = ti.max(ti.max(b[1] - x[1], x[1] - b[3]), 0.0)
+    return dx * dx + dy * dy <= reach * reach
+
+
+@ti.func
 def contact_search(
     slave_lo,
     slave_hi,
@@ -92,10 +147,10 @@ def contact_search(
     slave_candidate: ti.template(),
     surf_seg_nodes: ti.template(),
     surf_seg_body: ti.template(),
+    surf_box: ti.template(),
     n_skin_seg,
     n_surf_seg,
-    body_node_range: ti.template(),
-    body_closed: ti.template(),
+    body_chain: ti.template(),
     radius,
     self_exclude,
 ):
@@ -103,7 +158,11 @@ def contact_search(
     The current candidate is kept unless another segment is closer by 1e-3 of the search
     radius: at a concave vertex two segments are equally near, and flipping between them
     each search would move force between the vertex's neighbours and never settle.
-    For slaves slave_lo..slave_hi - 1."""
+    For slaves slave_lo..slave_hi - 1, with the boxes of this step's `search_boxes`: a box
+    beyond best_d + 2 margin holds no segment whose distance, less the margin, beats best_d
+    (the factor 2 covers the round-off of the closest point)."""
+    n_skin_box = (n_skin_seg + SEARCH_BOX - 1) // SEARCH_BOX
+    n_box = n_search_boxes(n_skin_seg, n_surf_seg)
     for p in range(slave_lo, slave_hi):
         if do_search != 0:
             n = slave_node[p]
@@ -114,42 +173,48 @@ def contact_search(
             if flags & FLAG_SKIN:
                 best = -1
                 best_d = radius
-                for q in range(n_skin_seg):
-                    xi, c = _closest_on_segment(
-                        x, _x(node_X, node_u, surf_seg_nodes[q, 0]), _x(node_X, node_u, surf_seg_nodes[q, 1])
-                    )
-                    d = (x - c).norm()
-                    if q == slave_candidate[p, 0]:
-                        d -= margin
-                    if d < best_d:
-                        best = q
-                        best_d = d
+                for k in range(n_skin_box):
+                    if _box_within(x, surf_box[k], best_d + 2.0 * margin):
+                        lo, hi = _box_segments(k, n_skin_seg, n_surf_seg)
+                        for q in range(lo, hi):
+                            xi, c = _closest_on_segment(
+                                x, _x(node_X, node_u, surf_seg_nodes[q, 0]), _x(node_X, node_u, surf_seg_nodes[q, 1])
+                            )
+                            d = (x - c).norm()
+                            if q == slave_candidate[p, 0]:
+                                d -= margin
+                            if d < best_d:
+                                best = q
+                                best_d = d
                 slave_candidate[p, 0] = best
             if flags & FLAG_MEMBRANE:
                 best = -1
                 best_d = radius
-                for q in range(n_skin_seg, n_surf_seg):
-                    a = surf_seg_nodes[q, 0]
-                    b = surf_seg_nodes[q, 1]
-                    ok = True
-                    if surf_seg_body[q] == body:
-                        start = body_node_range[body, 0]
-                        count = body_node_range[body, 1]
-                        closed = body_closed[body]
-                        near = ti.min(
-                            _chain_distance(n - start, a - start, count, closed),
-                            _chain_distance(n - start, b - start, count, closed),
-                        )
-                        if near <= self_exclude:
-                            ok = False
-                    if ok:
-                        xi, c = _closest_on_segment(x, _x(node_X, node_u, a), _x(node_X, node_u, b))
-                        d = (x - c).norm()
-                        if q == slave_candidate[p, 1]:
-                            d -= margin
-                        if d < best_d:
-                            best = q
-                            best_d = d
+                for k in range(n_skin_box, n_box):
+                    if _box_within(x, surf_box[k], best_d + 2.0 * margin):
+                        lo, hi = _box_segments(k, n_skin_seg, n_surf_seg)
+                        for q in range(lo, hi):
+                            a = surf_seg_nodes[q, 0]
+                            b = surf_seg_nodes[q, 1]
+                            ok = True
+                            if surf_seg_body[q] == body:
+                                start = body_chain[body, 0]
+                                count = body_chain[body, 1]
+                                closed = body_chain[body, 2]
+                                near = ti.min(
+                                    _chain_distance(n - start, a - start, count, closed),
+                                    _chain_distance(n - start, b - start, count, closed),
+                                )
+                                if near <= self_exclude:
+                                    ok = False
+                            if ok:
+                                xi, c = _closest_on_segment(x, _x(node_X, node_u, a), _x(node_X, node_u, b))
+                                d = (x - c).norm()
+                                if q == slave_candidate[p, 1]:
+                                    d -= margin
+                                if d < best_d:
+                                    best = q
+                                    best_d = d
                 slave_candidate[p, 1] = best
 
 

@@ -27,7 +27,7 @@ with a Prony series only): without them the step kernel compiles faster.
 import taichi as ti
 
 from . import diag as D
-from .contact import contact_forces, contact_search, node_normals
+from .contact import contact_forces, contact_search, n_search_boxes, node_normals, search_boxes
 from .membrane import bending_forces, cell_areas, gas_pressures, membrane_forces, membrane_stiffness_bound
 from .solid import VISCO_INIT, VISCO_OFF, solid_forces, solid_stiffness_bound
 
@@ -549,8 +549,8 @@ def _step(
     surf_seg_nodes: ti.template(),
     surf_seg_body: ti.template(),
     surf_seg_offset: ti.template(),
-    body_node_range: ti.template(),
-    body_closed: ti.template(),
+    surf_box: ti.template(),
+    body_chain: ti.template(),
     plate_motion: ti.template(),
     elem_visc_S: ti.template(),
     elem_visc_Q: ti.template(),
@@ -584,6 +584,11 @@ def _step(
         if phase == PHASE_RESET:
             if t == 0:
                 _reset_step_diag(diag)
+            if do_search != 0:
+                box_lo, box_hi = _span(n_search_boxes(iparams[I_SKIN_SEGS], iparams[I_SURF_SEGS]), t, n_thread)
+                search_boxes(
+                    box_lo, box_hi, iparams[I_SKIN_SEGS], iparams[I_SURF_SEGS], node_X, node_u, surf_seg_nodes, surf_box
+                )
         elif phase == PHASE_FORCES:
             contact_search(
                 slave_lo,
@@ -597,10 +602,10 @@ def _step(
                 slave_candidate,
                 surf_seg_nodes,
                 surf_seg_body,
+                surf_box,
                 iparams[I_SKIN_SEGS],
                 iparams[I_SURF_SEGS],
-                body_node_range,
-                body_closed,
+                body_chain,
                 fparams[F_SEARCH_R],
                 iparams[I_SELF_EXCLUDE],
             )
@@ -821,8 +826,8 @@ def advance(
     surf_seg_nodes: nd,
     surf_seg_body: nd,
     surf_seg_offset: nd,
-    body_node_range: nd,
-    body_closed: nd,
+    surf_box: nd,
+    body_chain: nd,
     plate_motion: nd,
     elem_visc_S: nd,
     elem_visc_Q: nd,
@@ -901,8 +906,8 @@ def advance(
                         surf_seg_nodes,
                         surf_seg_body,
                         surf_seg_offset,
-                        body_node_range,
-                        body_closed,
+                        surf_box,
+                        body_chain,
                         plate_motion,
                         elem_visc_S,
                         elem_visc_Q,
