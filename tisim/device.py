@@ -62,8 +62,6 @@ _MODEL_ARRAYS = (
     "slave_node",
     "slave_body",
     "slave_flags",
-    "slave_length",
-    "slave_offset",
     "slave_neighbors",
     "surf_seg_nodes",
     "surf_seg_body",
@@ -181,6 +179,7 @@ class DeviceArrays:
         self.put("cell_area", np.zeros(c))
         self.put("cell_pressure", np.zeros(c))
         self.put("group_params", np.zeros((c, 4)))
+        self.put("slave_geometry", np.column_stack([model.slave_length, model.slave_offset]).reshape(p, 2))
         self.put("slave_candidate", -np.ones((p, 2), np.int64))
         n_box = -(-model.n_skin_seg // SEARCH_BOX) - (-(len(model.surf_seg_nodes) - model.n_skin_seg) // SEARCH_BOX)
         self.put("surf_box", np.zeros((n_box, 4)))  # bounding boxes of the contact search (kernels.contact)
@@ -228,8 +227,11 @@ class DeviceArrays:
         dof[k] (2 node + component) by weight[k] for k in [start[j], start[j + 1]); their state
         (mode_state columns K.MODE_*: velocity, residuals, inverse mass, contact share) zeroed. The
         solver switches them on with the MODES parameter."""
-        for name, value in node_mode_tables(self.model.n_nodes, start, dof, weight).items():
+        tables = node_mode_tables(self.model.n_nodes, start, dof, weight)
+        for name, value in tables.items():
             self.put(name, value)
+        # per group, its dofs' sums into the Phi^T r and contact rows of its modes (kernels.step)
+        self.put("mode_group_sum", np.zeros((len(tables["mode_group"]) - 1, 2 * K.NODE_MODES)))
         self.put("mode_state", np.zeros((len(start) - 1, K.N_MODE_STATE)))
 
     def get(self, name: str) -> np.ndarray:

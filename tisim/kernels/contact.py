@@ -315,8 +315,7 @@ def contact_forces(
     slave_node: ti.template(),
     slave_body: ti.template(),
     slave_flags: ti.template(),
-    slave_length: ti.template(),
-    slave_offset: ti.template(),
+    slave_geometry: ti.template(),
     slave_candidate: ti.template(),
     slave_friction: ti.template(),
     slave_friction_start: ti.template(),
@@ -346,8 +345,8 @@ def contact_forces(
         n = slave_node[p]
         x = _x(node_X, node_u, n)
         v = node_v[n]
-        k = penalty * slave_length[p]
-        off = slave_offset[p]
+        k = penalty * slave_geometry[p, 0]  # tributary length
+        off = slave_geometry[p, 1]  # half wall thickness (membranes) or 0
         flags = slave_flags[p]
         sigma_n = _sigma(n, n_finger, modal)
 

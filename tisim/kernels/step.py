@@ -207,30 +207,27 @@ def _gather(
 
 
 @ti.func
-def _mode_residuals(
-    n_mode,
+def _n_mode_groups(n_mode, mode_group: ti.template()):
+    return ti.select(n_mode > 0, mode_group.shape[0] - 1, 0)
+
+
+@ti.func
+def _mode_group_sums(
+    grp_lo,
+    grp_hi,
     mode_group: ti.template(),
     mode_group_dof: ti.template(),
+    mode_group_sum: ti.template(),
     node_mode_weight: ti.template(),
-    mode_state: ti.template(),
     node_r: ti.template(),
     node_contact_k: ti.template(),
-    contact_mass,
 ):
-    """Each coarse mode's residual Phi_j . r into MODE_G, and its mass grown, as the fine masses
-    are, to its share of the contact stiffness: the Gershgorin row of Phi_j^T K_c [I Phi] is at
-    most sum_i |Phi_ij| c_i (MODE_C), with c_i the contact rows of node i in the augmented system
-    that `contact_forces` accumulates (`contact_mass` holds mass_safety / 4).
-
-    By mode group (`device.node_mode_tables`): each dof is read once and feeds its group's four
-    modes in registers; a mode-major pass read every dof once per mode, jumping between the
-    nodes of each hat (18 against ~3 ns per element-step at 32k elements). One thread runs it
-    (few groups, no atomics, the same sums with any thread count)."""
-    for j in range(n_mode):
-        mode_state[j][MODE_G] = 0.0
-        mode_state[j][MODE_C] = 0.0
-    n_group = ti.select(n_mode > 0, mode_group.shape[0] - 1, 0)
-    for grp in range(n_group):
+    """Mode groups grp_lo..grp_hi - 1 (`device.node_mode_tables`): each group's dofs summed into
+    the shares of its four modes in Phi^T r (mode_group_sum[grp, s]) and in the contact rows
+    (mode_group_sum[grp, NODE_MODES + s]). Each dof is read once and feeds its group's modes in
+    registers; a mode-major pass read every dof once per mode, jumping between the nodes of each
+    hat (18 against ~3 ns per element-step at 32k elements)."""
+    for grp in range(grp_lo, grp_hi):
         g = ti.Vector.zero(float, NODE_MODES)
         c = ti.Vector.zero(float, NODE_MODES)
         for k in range(mode_group[grp, 0], mode_group[grp + 1, 0]):
@@ -242,10 +239,32 @@ def _mode_residuals(
                 g[s] += w * r
                 c[s] += ti.abs(w) * ck
         for s in ti.static(range(NODE_MODES)):
+            mode_group_sum[grp, s] = g[s]
+            mode_group_sum[grp, NODE_MODES + s] = c[s]
+
+
+@ti.func
+def _mode_residuals(
+    n_mode,
+    mode_group: ti.template(),
+    mode_group_sum: ti.template(),
+    mode_state: ti.template(),
+    contact_mass,
+):
+    """Thread 0, after `_mode_group_sums`: each coarse mode's residual Phi_j . r into MODE_G, the
+    groups added in order (the same sums with any thread count), and its mass grown, as the fine
+    masses are, to its share of the contact stiffness: the Gershgorin row of Phi_j^T K_c [I Phi]
+    is at most sum_i |Phi_ij| c_i (MODE_C), with c_i the contact rows of node i in the augmented
+    system that `contact_forces` accumulates (`contact_mass` holds mass_safety / 4)."""
+    for j in range(n_mode):
+        mode_state[j][MODE_G] = 0.0
+        mode_state[j][MODE_C] = 0.0
+    for grp in range(_n_mode_groups(n_mode, mode_group)):
+        for s in ti.static(range(NODE_MODES)):
             m = mode_group[grp, 1 + s]
             if m >= 0:
-                mode_state[m][MODE_G] += g[s]
-                mode_state[m][MODE_C] += c[s]
+                mode_state[m][MODE_G] += mode_group_sum[grp, s]
+                mode_state[m][MODE_C] += mode_group_sum[grp, NODE_MODES + s]
     for j in range(n_mode):
         st = mode_state[j]
         need = contact_mass * st[MODE_C]
@@ -531,8 +550,7 @@ def _step(
     slave_node: ti.template(),
     slave_body: ti.template(),
     slave_flags: ti.template(),
-    slave_length: ti.template(),
-    slave_offset: ti.template(),
+    slave_geometry: ti.template(),
     slave_candidate: ti.template(),
     slave_friction: ti.template(),
     slave_friction_start: ti.template(),
@@ -543,6 +561,7 @@ def _step(
     node_contact_mass: ti.template(),
     mode_group: ti.template(),
     mode_group_dof: ti.template(),
+    mode_group_sum: ti.template(),
     mode_state: ti.template(),
     node_mode: ti.template(),
     node_mode_weight: ti.template(),
@@ -685,8 +704,7 @@ def _step(
                     slave_node,
                     slave_body,
                     slave_flags,
-                    slave_length,
-                    slave_offset,
+                    slave_geometry,
                     slave_candidate,
                     slave_friction,
                     slave_friction_start,
@@ -712,17 +730,10 @@ def _step(
                 )
         elif phase == PHASE_SUMS:
             if move:
-                if t == 0:
-                    _mode_residuals(
-                        iparams[I_MODES],
-                        mode_group,
-                        mode_group_dof,
-                        node_mode_weight,
-                        mode_state,
-                        node_r,
-                        node_contact_k,
-                        fparams[F_CONTACT_MASS],
-                    )
+                grp_lo, grp_hi = _span(_n_mode_groups(iparams[I_MODES], mode_group), t, n_thread)
+                _mode_group_sums(
+                    grp_lo, grp_hi, mode_group, mode_group_dof, mode_group_sum, node_mode_weight, node_r, node_contact_k
+                )
                 _node_sums(
                     node_lo,
                     node_hi,
@@ -738,6 +749,7 @@ def _step(
                 )
         elif phase == PHASE_DAMPING:
             if move and t == 0:
+                _mode_residuals(iparams[I_MODES], mode_group, mode_group_sum, mode_state, fparams[F_CONTACT_MASS])
                 _damping_and_modes(start, mode_group, mode_group_dof, mode_state, fparams, iparams, diag)
         elif phase == PHASE_UPDATE:
             if move:
@@ -808,8 +820,7 @@ def advance(
     slave_node: nd,
     slave_body: nd,
     slave_flags: nd,
-    slave_length: nd,
-    slave_offset: nd,
+    slave_geometry: nd,
     slave_candidate: nd,
     slave_friction: nd,
     slave_friction_start: nd,
@@ -820,6 +831,7 @@ def advance(
     node_contact_mass: nd,
     mode_group: nd,
     mode_group_dof: nd,
+    mode_group_sum: nd,
     mode_state: nd,
     node_mode: nd,
     node_mode_weight: nd,
@@ -888,8 +900,7 @@ def advance(
                         slave_node,
                         slave_body,
                         slave_flags,
-                        slave_length,
-                        slave_offset,
+                        slave_geometry,
                         slave_candidate,
                         slave_friction,
                         slave_friction_start,
@@ -900,6 +911,7 @@ def advance(
                         node_contact_mass,
                         mode_group,
                         mode_group_dof,
+                        mode_group_sum,
                         mode_state,
                         node_mode,
                         node_mode_weight,
