@@ -87,12 +87,6 @@ N_IPARAMS = 26
 # I_THREADS: threads that run the step kernel (1 to diag.MAX_THREADS); I_BARRIER and
 # I_BARRIER_OUT: the threads' arrival counters (`_barrier`), 0 between launches
 
-# the phases of a step (`_step`), each ended by a barrier
-PHASE_RESET, PHASE_FORCES, PHASE_GATHER, PHASE_CONTACT, PHASE_SUMS, PHASE_DAMPING, PHASE_UPDATE, PHASE_COMBINE = range(
-    8
-)
-N_PHASES = 8
-
 THREAD_STRIDE = 512  # iterations of the step kernel's parallel loop per thread (`advance`)
 SPIN_LIMIT = 1 << 28  # rounds a thread waits at a barrier before it gives up (seconds)
 
@@ -579,13 +573,12 @@ def _step(
     diag: ti.template(),
     viscous: ti.template(),
 ):
-    """One step, thread t's share, in phases that end at a barrier (one barrier in the code,
-    inlined once: Taichi's IR passes grow faster than the code, and eight inlined barriers cost
-    ~7 s of the kernel's compile): the contact search, solid forces, nodal gather and node update
-    over the thread's slice of slaves, element blocks and nodes; the gas cells, membranes and
-    bending on the last thread, alongside; contact forces, coarse-mode residuals and the damping on
-    thread 0 (the few contacts and modes: parallel pieces would cost more barriers than they
-    save). With iparams[I_MOVE] = 0 only the forces (the phases that move are empty)."""
+    """One step, thread t's share: the contact search, solid forces, nodal gather and node
+    update over its slice of slaves, element blocks and nodes (and of the search boxes and mode
+    groups); the gas cells, membranes and bending on the last thread, alongside; contact forces,
+    the coarse modes' sums and the damping on thread 0, between barriers (the few contacts and
+    modes: parallel pieces would cost more barriers than they save). With iparams[I_MOVE] = 0
+    only the forces."""
     n_thread = iparams[I_THREADS]
     part = D.DIAG_HEAD + t * D.N_PART  # this thread's partial sums
     move = iparams[I_MOVE] != 0
@@ -599,187 +592,184 @@ def _step(
     slave_lo, slave_hi = _span(iparams[I_SLAVES], t, n_thread)
     node_lo, node_hi = _span(iparams[I_NODES], t, n_thread)
     block_lo, block_hi = _span(_n_blocks(iparams, lane_elem), t, n_thread)
-    for phase in range(N_PHASES):
-        if phase == PHASE_RESET:
-            if t == 0:
-                _reset_step_diag(diag)
-            if do_search != 0:
-                box_lo, box_hi = _span(n_search_boxes(iparams[I_SKIN_SEGS], iparams[I_SURF_SEGS]), t, n_thread)
-                search_boxes(
-                    box_lo, box_hi, iparams[I_SKIN_SEGS], iparams[I_SURF_SEGS], node_X, node_u, surf_seg_nodes, surf_box
-                )
-        elif phase == PHASE_FORCES:
-            contact_search(
-                slave_lo,
-                slave_hi,
-                do_search,
-                node_X,
-                node_u,
-                slave_node,
-                slave_body,
-                slave_flags,
-                slave_candidate,
-                surf_seg_nodes,
-                surf_seg_body,
-                surf_box,
-                iparams[I_SKIN_SEGS],
-                iparams[I_SURF_SEGS],
-                body_chain,
-                fparams[F_SEARCH_R],
-                iparams[I_SELF_EXCLUDE],
-            )
-            solid_forces(
-                block_lo,
-                block_hi,
-                part,
-                node_u,
-                elem_nodes,
-                lane_elem,
-                block_model,
-                lane_grad,
-                lane_weight,
-                lane_dX,
-                lane_area0,
-                lane_params,
-                elem_J,
-                slot_force,
-                diag,
-                node_v,
-                fparams[F_BETA],
-                iparams[I_VISCO_TERMS],
-                visc_mode,
-                elem_visc_S,
-                elem_visc_Q,
-                visc_coeff,
-                viscous,
-            )
-            if t == n_thread - 1:
-                cell_areas(iparams[I_CELLS], node_X, node_u, seg_nodes, cell_seg_range, cell_origin, cell_area, diag)
-                gas_pressures(
-                    iparams[I_CELLS],
-                    cell_group,
-                    cell_area,
-                    group_params,
-                    cell_pressure,
-                    fparams[F_P_AT],
-                    fparams[F_GAMMA],
-                    diag,
-                )
-                membrane_forces(
-                    iparams[I_SEGS],
-                    node_X,
-                    node_u,
-                    seg_nodes,
-                    seg_rest_length,
-                    seg_tension_coeff,
-                    seg_cell,
-                    cell_pressure,
-                    slot_force,
-                    iparams[I_SLOT_SEG],
-                    diag,
-                )
-                bending_forces(
-                    iparams[I_HINGES],
-                    node_X,
-                    node_u,
-                    hinge_nodes,
-                    hinge_rest,
-                    hinge_stiffness,
-                    hinge_mirror,
-                    slot_force,
-                    iparams[I_SLOT_HINGE],
-                    diag,
-                )
-        elif phase == PHASE_GATHER:
-            _gather(node_lo, node_hi, node_slot_start, node_slot_index, slot_force, node_r, node_contact_k)
-            node_normals(slave_lo, slave_hi, node_X, node_u, slave_node, slave_neighbors, node_normal)
-        elif phase == PHASE_CONTACT:
-            if t == 0:
-                contact_forces(
-                    iparams[I_SLAVES],
-                    node_X,
-                    node_u,
-                    node_v,
-                    node_r,
-                    slave_node,
-                    slave_body,
-                    slave_flags,
-                    slave_geometry,
-                    slave_candidate,
-                    slave_friction,
-                    slave_friction_start,
-                    slave_slip,
-                    surf_seg_nodes,
-                    surf_seg_body,
-                    surf_seg_offset,
-                    node_normal,
-                    node_contact_k,
-                    fparams[F_PENALTY],
-                    fparams[F_MU],
-                    fparams[F_DT],
-                    plate_y,
-                    ti.Vector([fparams[F_PROBE_X], fparams[F_PROBE_Y]]),
-                    fparams[F_PROBE_R],
-                    iparams[I_PROBE],
-                    fparams[F_DEPTH_MAX],
-                    fparams[F_CONTACT_SMOOTH],
-                    iparams[I_SEGMENT_NORMALS],
-                    iparams[I_FINGER_NODES],
-                    iparams[I_MODES],
-                    diag,
-                )
-        elif phase == PHASE_SUMS:
-            if move:
-                grp_lo, grp_hi = _span(_n_mode_groups(iparams[I_MODES], mode_group), t, n_thread)
-                _mode_group_sums(
-                    grp_lo, grp_hi, mode_group, mode_group_dof, mode_group_sum, node_mode_weight, node_r, node_contact_k
-                )
-                _node_sums(
-                    node_lo,
-                    node_hi,
-                    part,
-                    node_v,
-                    node_r,
-                    node_r_prev,
-                    node_inv_mass,
-                    node_group,
-                    fparams,
-                    iparams,
-                    diag,
-                )
-        elif phase == PHASE_DAMPING:
-            if move and t == 0:
-                _mode_residuals(iparams[I_MODES], mode_group, mode_group_sum, mode_state, fparams[F_CONTACT_MASS])
-                _damping_and_modes(start, mode_group, mode_group_dof, mode_state, fparams, iparams, diag)
-        elif phase == PHASE_UPDATE:
-            if move:
-                _update_nodes(
-                    node_lo,
-                    node_hi,
-                    part,
-                    start,
-                    node_u,
-                    node_v,
-                    node_r,
-                    node_r_prev,
-                    node_inv_mass,
-                    node_contact_k,
-                    node_contact_mass,
-                    node_group,
-                    mode_state,
-                    node_mode,
-                    node_mode_weight,
-                    plate_motion,
-                    fparams,
-                    iparams,
-                    diag,
-                )
-        elif phase == PHASE_COMBINE:
-            if t == 0:
-                _combine_partials(n_thread, diag)
-                if move:
-                    diag[D.D_STEPS] += 1.0
+    if t == 0:
+        _reset_step_diag(diag)
+    if do_search != 0:
+        box_lo, box_hi = _span(n_search_boxes(iparams[I_SKIN_SEGS], iparams[I_SURF_SEGS]), t, n_thread)
+        search_boxes(
+            box_lo, box_hi, iparams[I_SKIN_SEGS], iparams[I_SURF_SEGS], node_X, node_u, surf_seg_nodes, surf_box
+        )
+    _barrier(iparams, diag)
+    contact_search(
+        slave_lo,
+        slave_hi,
+        do_search,
+        node_X,
+        node_u,
+        slave_node,
+        slave_body,
+        slave_flags,
+        slave_candidate,
+        surf_seg_nodes,
+        surf_seg_body,
+        surf_box,
+        iparams[I_SKIN_SEGS],
+        iparams[I_SURF_SEGS],
+        body_chain,
+        fparams[F_SEARCH_R],
+        iparams[I_SELF_EXCLUDE],
+    )
+    solid_forces(
+        block_lo,
+        block_hi,
+        part,
+        node_u,
+        elem_nodes,
+        lane_elem,
+        block_model,
+        lane_grad,
+        lane_weight,
+        lane_dX,
+        lane_area0,
+        lane_params,
+        elem_J,
+        slot_force,
+        diag,
+        node_v,
+        fparams[F_BETA],
+        iparams[I_VISCO_TERMS],
+        visc_mode,
+        elem_visc_S,
+        elem_visc_Q,
+        visc_coeff,
+        viscous,
+    )
+    if t == n_thread - 1:
+        cell_areas(iparams[I_CELLS], node_X, node_u, seg_nodes, cell_seg_range, cell_origin, cell_area, diag)
+        gas_pressures(
+            iparams[I_CELLS],
+            cell_group,
+            cell_area,
+            group_params,
+            cell_pressure,
+            fparams[F_P_AT],
+            fparams[F_GAMMA],
+            diag,
+        )
+        membrane_forces(
+            iparams[I_SEGS],
+            node_X,
+            node_u,
+            seg_nodes,
+            seg_rest_length,
+            seg_tension_coeff,
+            seg_cell,
+            cell_pressure,
+            slot_force,
+            iparams[I_SLOT_SEG],
+            diag,
+        )
+        bending_forces(
+            iparams[I_HINGES],
+            node_X,
+            node_u,
+            hinge_nodes,
+            hinge_rest,
+            hinge_stiffness,
+            hinge_mirror,
+            slot_force,
+            iparams[I_SLOT_HINGE],
+            diag,
+        )
+    _barrier(iparams, diag)
+    _gather(node_lo, node_hi, node_slot_start, node_slot_index, slot_force, node_r, node_contact_k)
+    node_normals(slave_lo, slave_hi, node_X, node_u, slave_node, slave_neighbors, node_normal)
+    _barrier(iparams, diag)
+    if t == 0:
+        contact_forces(
+            iparams[I_SLAVES],
+            node_X,
+            node_u,
+            node_v,
+            node_r,
+            slave_node,
+            slave_body,
+            slave_flags,
+            slave_geometry,
+            slave_candidate,
+            slave_friction,
+            slave_friction_start,
+            slave_slip,
+            surf_seg_nodes,
+            surf_seg_body,
+            surf_seg_offset,
+            node_normal,
+            node_contact_k,
+            fparams[F_PENALTY],
+            fparams[F_MU],
+            fparams[F_DT],
+            plate_y,
+            ti.Vector([fparams[F_PROBE_X], fparams[F_PROBE_Y]]),
+            fparams[F_PROBE_R],
+            iparams[I_PROBE],
+            fparams[F_DEPTH_MAX],
+            fparams[F_CONTACT_SMOOTH],
+            iparams[I_SEGMENT_NORMALS],
+            iparams[I_FINGER_NODES],
+            iparams[I_MODES],
+            diag,
+        )
+    _barrier(iparams, diag)
+    if move:
+        grp_lo, grp_hi = _span(_n_mode_groups(iparams[I_MODES], mode_group), t, n_thread)
+        _mode_group_sums(
+            grp_lo, grp_hi, mode_group, mode_group_dof, mode_group_sum, node_mode_weight, node_r, node_contact_k
+        )
+        _node_sums(
+            node_lo,
+            node_hi,
+            part,
+            node_v,
+            node_r,
+            node_r_prev,
+            node_inv_mass,
+            node_group,
+            fparams,
+            iparams,
+            diag,
+        )
         _barrier(iparams, diag)
+        if t == 0:
+            _mode_residuals(iparams[I_MODES], mode_group, mode_group_sum, mode_state, fparams[F_CONTACT_MASS])
+            _damping_and_modes(start, mode_group, mode_group_dof, mode_state, fparams, iparams, diag)
+        _barrier(iparams, diag)
+        _update_nodes(
+            node_lo,
+            node_hi,
+            part,
+            start,
+            node_u,
+            node_v,
+            node_r,
+            node_r_prev,
+            node_inv_mass,
+            node_contact_k,
+            node_contact_mass,
+            node_group,
+            mode_state,
+            node_mode,
+            node_mode_weight,
+            plate_motion,
+            fparams,
+            iparams,
+            diag,
+        )
+    _barrier(iparams, diag)
+    if t == 0:
+        _combine_partials(n_thread, diag)
+        if move:
+            diag[D.D_STEPS] += 1.0
+    _barrier(iparams, diag)
 
 
 @ti.kernel
