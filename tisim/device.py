@@ -13,7 +13,7 @@ import taichi as ti
 
 from .kernels import diag as D
 from .kernels import step as K
-from .kernels.contact import N_KINDS, SEARCH_BOX
+from .kernels.contact import N_KINDS, n_boxes_of
 from .kernels.solid import LANES
 from .model import Model
 
@@ -181,7 +181,7 @@ class DeviceArrays:
         self.put("group_params", np.zeros((c, 4)))
         self.put("slave_geometry", np.column_stack([model.slave_length, model.slave_offset]).reshape(p, 2))
         self.put("slave_candidate", -np.ones((p, 2), np.int64))
-        n_box = -(-model.n_skin_seg // SEARCH_BOX) - (-(len(model.surf_seg_nodes) - model.n_skin_seg) // SEARCH_BOX)
+        n_box = n_boxes_of(model.n_skin_seg) + n_boxes_of(len(model.surf_seg_nodes) - model.n_skin_seg)
         self.put("surf_box", np.zeros((n_box, 4)))  # bounding boxes of the contact search (kernels.contact)
         self.put("slave_friction", np.zeros((p, N_KINDS)))
         self.put("slave_friction_start", np.zeros((p, N_KINDS)))

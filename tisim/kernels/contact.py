@@ -84,16 +84,22 @@ def _chain_distance(i, j, count, closed):
     return d
 
 
+@ti.pyfunc
+def n_boxes_of(n_seg):
+    """Search boxes of n_seg consecutive segments (Python and Taichi scope)."""
+    return (n_seg + SEARCH_BOX - 1) // SEARCH_BOX
+
+
 @ti.func
 def n_search_boxes(n_skin_seg, n_surf_seg):
     """Boxes of the contact search: those of the skin segments, then those of the membranes'."""
-    return (n_skin_seg + SEARCH_BOX - 1) // SEARCH_BOX + (n_surf_seg - n_skin_seg + SEARCH_BOX - 1) // SEARCH_BOX
+    return n_boxes_of(n_skin_seg) + n_boxes_of(n_surf_seg - n_skin_seg)
 
 
 @ti.func
 def _box_segments(k, n_skin_seg, n_surf_seg):
     """Segments [lo, hi) of search box k."""
-    n_skin_box = (n_skin_seg + SEARCH_BOX - 1) // SEARCH_BOX
+    n_skin_box = n_boxes_of(n_skin_seg)
     lo = k * SEARCH_BOX
     hi = ti.min(lo + SEARCH_BOX, n_skin_seg)
     if k >= n_skin_box:
@@ -135,6 +141,63 @@ def _box_within(x, b, reach):
 
 
 @ti.func
+def _nearest_in_boxes(
+    x,
+    n,
+    body,
+    current,
+    box_lo,
+    box_hi,
+    radius,
+    own_chain: ti.template(),
+    node_X: ti.template(),
+    node_u: ti.template(),
+    surf_seg_nodes: ti.template(),
+    surf_seg_body: ti.template(),
+    surf_box: ti.template(),
+    n_skin_seg,
+    n_surf_seg,
+    body_chain: ti.template(),
+    self_exclude,
+):
+    """The segment of boxes box_lo..box_hi - 1 nearest to slave node n at x (-1 if none within
+    radius), the current candidate kept unless another is nearer by the margin. A box beyond
+    best_d + 2 margin holds no segment whose distance, less the margin, beats best_d (the factor 2
+    covers the round-off of the closest point). `own_chain` (compile time): leave out the
+    segments of the slave's own membrane within self_exclude segments along it."""
+    margin = 1e-3 * radius
+    best = -1
+    best_d = radius
+    for k in range(box_lo, box_hi):
+        if _box_within(x, surf_box[k], best_d + 2.0 * margin):
+            lo, hi = _box_segments(k, n_skin_seg, n_surf_seg)
+            for q in range(lo, hi):
+                a = surf_seg_nodes[q, 0]
+                b = surf_seg_nodes[q, 1]
+                ok = True
+                if ti.static(own_chain):
+                    if surf_seg_body[q] == body:
+                        start = body_chain[body, 0]
+                        count = body_chain[body, 1]
+                        closed = body_chain[body, 2]
+                        near = ti.min(
+                            _chain_distance(n - start, a - start, count, closed),
+                            _chain_distance(n - start, b - start, count, closed),
+                        )
+                        if near <= self_exclude:
+                            ok = False
+                if ok:
+                    xi, c = _closest_on_segment(x, _x(node_X, node_u, a), _x(node_X, node_u, b))
+                    d = (x - c).norm()
+                    if q == current:
+                        d -= margin
+                    if d < best_d:
+                        best = q
+                        best_d = d
+    return best
+
+
+@ti.func
 def contact_search(
     slave_lo,
     slave_hi,
@@ -154,14 +217,12 @@ def contact_search(
     radius,
     self_exclude,
 ):
-    """Nearest skin segment (column 0) and nearest membrane segment (column 1) per slave.
-    The current candidate is kept unless another segment is closer by 1e-3 of the search
-    radius: at a concave vertex two segments are equally near, and flipping between them
-    each search would move force between the vertex's neighbours and never settle.
-    For slaves slave_lo..slave_hi - 1, with the boxes of this step's `search_boxes`: a box
-    beyond best_d + 2 margin holds no segment whose distance, less the margin, beats best_d
-    (the factor 2 covers the round-off of the closest point)."""
-    n_skin_box = (n_skin_seg + SEARCH_BOX - 1) // SEARCH_BOX
+    """Nearest skin segment (column 0) and nearest membrane segment (column 1) per slave, for
+    slaves slave_lo..slave_hi - 1, with the boxes of this step's `search_boxes`. The current
+    candidate is kept unless another segment is closer by 1e-3 of the search radius: at a
+    concave vertex two segments are equally near, and flipping between them each search would
+    move force between the vertex's neighbours and never settle."""
+    n_skin_box = n_boxes_of(n_skin_seg)
     n_box = n_search_boxes(n_skin_seg, n_surf_seg)
     for p in range(slave_lo, slave_hi):
         if do_search != 0:
@@ -169,53 +230,27 @@ def contact_search(
             x = _x(node_X, node_u, n)
             flags = slave_flags[p]
             body = slave_body[p]
-            margin = 1e-3 * radius
-            if flags & FLAG_SKIN:
-                best = -1
-                best_d = radius
-                for k in range(n_skin_box):
-                    if _box_within(x, surf_box[k], best_d + 2.0 * margin):
-                        lo, hi = _box_segments(k, n_skin_seg, n_surf_seg)
-                        for q in range(lo, hi):
-                            xi, c = _closest_on_segment(
-                                x, _x(node_X, node_u, surf_seg_nodes[q, 0]), _x(node_X, node_u, surf_seg_nodes[q, 1])
-                            )
-                            d = (x - c).norm()
-                            if q == slave_candidate[p, 0]:
-                                d -= margin
-                            if d < best_d:
-                                best = q
-                                best_d = d
-                slave_candidate[p, 0] = best
-            if flags & FLAG_MEMBRANE:
-                best = -1
-                best_d = radius
-                for k in range(n_skin_box, n_box):
-                    if _box_within(x, surf_box[k], best_d + 2.0 * margin):
-                        lo, hi = _box_segments(k, n_skin_seg, n_surf_seg)
-                        for q in range(lo, hi):
-                            a = surf_seg_nodes[q, 0]
-                            b = surf_seg_nodes[q, 1]
-                            ok = True
-                            if surf_seg_body[q] == body:
-                                start = body_chain[body, 0]
-                                count = body_chain[body, 1]
-                                closed = body_chain[body, 2]
-                                near = ti.min(
-                                    _chain_distance(n - start, a - start, count, closed),
-                                    _chain_distance(n - start, b - start, count, closed),
-                                )
-                                if near <= self_exclude:
-                                    ok = False
-                            if ok:
-                                xi, c = _closest_on_segment(x, _x(node_X, node_u, a), _x(node_X, node_u, b))
-                                d = (x - c).norm()
-                                if q == slave_candidate[p, 1]:
-                                    d -= margin
-                                if d < best_d:
-                                    best = q
-                                    best_d = d
-                slave_candidate[p, 1] = best
+            for col in ti.static(range(2)):
+                if flags & (FLAG_SKIN if col == 0 else FLAG_MEMBRANE):
+                    slave_candidate[p, col] = _nearest_in_boxes(
+                        x,
+                        n,
+                        body,
+                        slave_candidate[p, col],
+                        0 if col == 0 else n_skin_box,
+                        n_skin_box if col == 0 else n_box,
+                        radius,
+                        col == 1,
+                        node_X,
+                        node_u,
+                        surf_seg_nodes,
+                        surf_seg_body,
+                        surf_box,
+                        n_skin_seg,
+                        n_surf_seg,
+                        body_chain,
+                        self_exclude,
+                    )
 
 
 @ti.func

@@ -726,17 +726,7 @@ def _step(
             grp_lo, grp_hi, mode_group, mode_group_dof, mode_group_sum, node_mode_weight, node_r, node_contact_k
         )
         _node_sums(
-            node_lo,
-            node_hi,
-            part,
-            node_v,
-            node_r,
-            node_r_prev,
-            node_inv_mass,
-            node_group,
-            fparams,
-            iparams,
-            diag,
+            node_lo, node_hi, part, node_v, node_r, node_r_prev, node_inv_mass, node_group, fparams, iparams, diag
         )
         _barrier(iparams, diag)
         if t == 0:
