@@ -176,7 +176,7 @@ def test_contact_share_joins_the_modes_that_move_contact_nodes():
     k = h.dev.get("node_stiffness") + extra
     np.testing.assert_allclose(fine_before, ~model.node_fixed * (4.0 / (safety * k))[:, None], rtol=1e-12)
     np.testing.assert_allclose(before, 4.0 / (safety * mode_row), rtol=1e-12)
-    h.dev.call(K.advance, n_steps=1, viscous=False)
+    K.launch_advance(h.dev, 1)
     c = h.dev.get("node_contact_k")
     touching = np.zeros(model.n_nodes, bool)
     touching[bottom] = u[bottom, 1] < 0.0

@@ -107,7 +107,7 @@ def test_plate_contact_force_is_energy_gradient():
 
 
 def test_relaxation_refuses_to_run_with_the_prony_terms_on():
-    """The relaxation's step kernel has no Prony terms compiled in (advance(viscous=False), for
+    """The relaxation's step kernel has no Prony terms compiled in (its `advance` variant, for
     compile time): asked to relax with them on it would silently drop them, so it refuses."""
     model, h, _ = block_on_plate()
     h.dev.set_params(VISCO_MODE=1)

@@ -102,7 +102,7 @@ def test_contact_mass_joins_only_the_nodes_in_contact(friction):
         hs.relax.update_masses()
         hs.dev.set_params(CONTACT_MASS=contact_mass)
         before = hs.dev.get("node_inv_mass")
-        hs.dev.call(K.advance, n_steps=1, viscous=False)
+        K.launch_advance(hs.dev, 1)
         after = hs.dev.get("node_inv_mass")
         free = before > 0
         expect = before.copy()

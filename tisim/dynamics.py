@@ -169,7 +169,7 @@ class DynamicStepper:
         n = len(table) - 1
         self.put_table(table)
         dev.set_params(TABLE_START=self.steps)
-        dev.call(K.advance, n_steps=n, viscous=self.viscous)
+        K.launch_advance(dev, n, self.viscous)
         self.steps += n
         diag = dev.get("diag")
         check_threads(dev, diag)

@@ -135,7 +135,7 @@ def evaluate(dev: DeviceArrays, viscous: bool = False) -> np.ndarray:
     A contact search runs if the step counter in diag is a multiple of the search interval.
     `viscous`: with the Prony terms (the step kernel variant of true dynamics)."""
     dev.set_params(MOVE=0)
-    dev.call(K.advance, n_steps=1, viscous=viscous)
+    K.launch_advance(dev, 1, viscous)
     dev.set_params(MOVE=1)
     diag = dev.get("diag")
     check_threads(dev, diag)
@@ -255,7 +255,7 @@ class Relaxation:
         ke_trend: list[float] = []  # kinetic energy at the last three checks
         inverted_checks = 0
         while True:
-            dev.call(K.advance, n_steps=n, viscous=False)
+            K.launch_advance(dev, n)
             diag = dev.get("diag")
             check_threads(dev, diag)
             steps = int(diag[D.D_STEPS])

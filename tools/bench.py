@@ -102,7 +102,7 @@ def _time_steps(dev, kernel_threads: int, n: int, repeat: int) -> list[float]:
     dev.set_params(THREADS=kernel_threads)
 
     def run(k):
-        dev.call(K.advance, n_steps=k, viscous=False)
+        K.launch_advance(dev, k)
         ti.sync()
 
     run(3)
@@ -212,7 +212,7 @@ def worker_compile() -> dict:
     setup = time.perf_counter() - t_import
     out = {"setup_s": setup}
     for name, call in (
-        ("advance", lambda: dev.call(K.advance, n_steps=1, viscous=False)),
+        ("advance", lambda: K.launch_advance(dev, 1)),
         ("stiffness_bound", lambda: stiffness_bound(dev)),
     ):
         t0 = time.perf_counter()

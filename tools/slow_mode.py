@@ -86,7 +86,7 @@ def main(argv=None) -> int:
     run.relax.update_masses()
     snaps = []
     for _ in range(args.steps // 100):
-        dev.call(K.advance, n_steps=100, viscous=False)
+        K.launch_advance(dev, 100)
         snaps.append(dev.get("node_u"))
     exact = snaps[-1]
     nf = m.n_finger_nodes

@@ -288,6 +288,7 @@ def _normal_force(k, depth, delta):
 
 @ti.func
 def _friction(
+    on: ti.template(),
     slave_slip: ti.template(),
     slave_friction: ti.template(),
     slave_friction_start: ti.template(),
@@ -298,13 +299,26 @@ def _friction(
     mu,
     fn,
 ):
-    """Accumulate the slip of this step and return the return-mapped tangential force."""
-    s = slave_slip[p, kind] + slip
-    slave_slip[p, kind] = s
-    lim = mu * fn
-    ft = ti.math.clamp(slave_friction_start[p, kind] - k * s, -lim, lim)
-    slave_friction[p, kind] = ft
+    """Accumulate the slip of this step and return the return-mapped tangential force; 0
+    without friction compiled in (`on`: the kernel variant; then mu = 0, the force is 0 and
+    the slip, which only friction reads, is left alone)."""
+    ft = 0.0
+    if ti.static(on):
+        s = slave_slip[p, kind] + slip
+        slave_slip[p, kind] = s
+        lim = mu * fn
+        ft = ti.math.clamp(slave_friction_start[p, kind] - k * s, -lim, lim)
+        slave_friction[p, kind] = ft
     return ft
+
+
+@ti.func
+def _keep_friction(on: ti.template(), slave_friction: ti.template(), p, kind, ft):
+    """A contact without tangential force this step carries no friction force over (with
+    friction compiled in; without, slave_friction stays 0)."""
+    if ti.static(on):
+        if ft == 0.0:
+            slave_friction[p, kind] = 0.0
 
 
 @ti.func
@@ -373,7 +387,12 @@ def contact_forces(
     n_finger,
     modal,
     diag: ti.template(),
+    friction: ti.template(),
+    probe: ti.template(),
 ):
+    """The penalty forces of every slave (serial), their energies and contact sums into diag.
+    `friction` and `probe` (compile time, the kernel variant: `kernels.variant`) compile the
+    friction and the probe in."""
     k_tangent = 2.0 if mu > 0.0 else 1.0  # friction adds a tangential spring of the same stiffness
     ti.loop_config(serialize=True)  # masters receive forces from many slaves: fixed order, no atomics
     for p in range(n_slave):
@@ -390,45 +409,56 @@ def contact_forces(
             g = x[1] - plate_y - off
             if g < 0.0:
                 fn, en = _normal_force(k, -g, delta)
-                ft = _friction(slave_slip, slave_friction, slave_friction_start, p, KIND_PLATE, k, v[0] * dt, mu, fn)
+                ft = _friction(
+                    friction, slave_slip, slave_friction, slave_friction_start, p, KIND_PLATE, k, v[0] * dt, mu, fn
+                )
                 _apply(node_r, n, ti.Vector([ft, fn]), n_finger, diag)
                 diag[D_PLATE_FY] += fn
                 _record(diag, -g, en, fn, n, KIND_PLATE)
                 node_contact_k[n] += k * k_tangent * (1.0 + sigma_n)
-        if ft == 0.0:
-            slave_friction[p, KIND_PLATE] = 0.0
+        _keep_friction(friction, slave_friction, p, KIND_PLATE, ft)
 
         ft = 0.0
         if flags & FLAG_WALL:
             g = x[0] - off
             if g < 0.0:
                 fn, en = _normal_force(k, -g, delta)
-                ft = _friction(slave_slip, slave_friction, slave_friction_start, p, KIND_WALL, k, v[1] * dt, mu, fn)
+                ft = _friction(
+                    friction, slave_slip, slave_friction, slave_friction_start, p, KIND_WALL, k, v[1] * dt, mu, fn
+                )
                 _apply(node_r, n, ti.Vector([fn, ft]), n_finger, diag)
                 _record(diag, -g, en, fn, n, KIND_WALL)
                 node_contact_k[n] += k * k_tangent * (1.0 + sigma_n)
-        if ft == 0.0:
-            slave_friction[p, KIND_WALL] = 0.0
+        _keep_friction(friction, slave_friction, p, KIND_WALL, ft)
 
-        ft = 0.0
-        if (flags & FLAG_PROBE) and probe_active != 0:
-            d = x - probe_center
-            dist = d.norm()
-            g = dist - probe_radius - off
-            if g < 0.0 and dist > 0.0:
-                nrm = d / dist
-                tn = ti.Vector([-nrm[1], nrm[0]])
-                fn, en = _normal_force(k, -g, delta)
-                ft = _friction(
-                    slave_slip, slave_friction, slave_friction_start, p, KIND_PROBE, k, v.dot(tn) * dt, mu, fn
-                )
-                f = fn * nrm + ft * tn
-                _apply(node_r, n, f, n_finger, diag)
-                diag[D_PROBE_FY] += f[1]
-                _record(diag, -g, en, fn, n, KIND_PROBE)
-                node_contact_k[n] += k * k_tangent * _row_factor(nrm) * (1.0 + sigma_n)
-        if ft == 0.0:
-            slave_friction[p, KIND_PROBE] = 0.0
+        if ti.static(probe):  # the kernel variant with a probe
+            ft = 0.0
+            if (flags & FLAG_PROBE) and probe_active != 0:
+                d = x - probe_center
+                dist = d.norm()
+                g = dist - probe_radius - off
+                if g < 0.0 and dist > 0.0:
+                    nrm = d / dist
+                    tn = ti.Vector([-nrm[1], nrm[0]])
+                    fn, en = _normal_force(k, -g, delta)
+                    ft = _friction(
+                        friction,
+                        slave_slip,
+                        slave_friction,
+                        slave_friction_start,
+                        p,
+                        KIND_PROBE,
+                        k,
+                        v.dot(tn) * dt,
+                        mu,
+                        fn,
+                    )
+                    f = fn * nrm + ft * tn
+                    _apply(node_r, n, f, n_finger, diag)
+                    diag[D_PROBE_FY] += f[1]
+                    _record(diag, -g, en, fn, n, KIND_PROBE)
+                    node_contact_k[n] += k * k_tangent * _row_factor(nrm) * (1.0 + sigma_n)
+            _keep_friction(friction, slave_friction, p, KIND_PROBE, ft)
 
         # the skin and the membrane candidate in a loop, not unrolled: one copy in Taichi's IR
         # (its optimisation passes grow faster than the code: kernel compile time)
@@ -457,7 +487,16 @@ def contact_forces(
                     fn, en = _normal_force(k, -g, delta)
                     vrel = v - ((1.0 - xi) * node_v[a] + xi * node_v[b])
                     ft = _friction(
-                        slave_slip, slave_friction, slave_friction_start, p, kind, k, vrel.dot(tn) * dt, mu, fn
+                        friction,
+                        slave_slip,
+                        slave_friction,
+                        slave_friction_start,
+                        p,
+                        kind,
+                        k,
+                        vrel.dot(tn) * dt,
+                        mu,
+                        fn,
                     )
                     f = fn * nrm + ft * tn
                     _apply(node_r, n, f, n_finger, diag)
@@ -473,5 +512,4 @@ def contact_forces(
                     node_contact_k[n] += kr
                     node_contact_k[a] += ti.abs(1.0 - w) * kr
                     node_contact_k[b] += ti.abs(w) * kr
-            if ft == 0.0:
-                slave_friction[p, kind] = 0.0
+            _keep_friction(friction, slave_friction, p, kind, ft)

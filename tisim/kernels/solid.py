@@ -72,19 +72,29 @@ def _corner_at(
     node_v: ti.template(),
     elem_nodes: ti.template(),
     beta,
+    rayleigh: ti.template(),
 ):
-    """`_corner` at u + beta v."""
+    """`_corner` at u + beta v (`rayleigh`, compile time: the dynamic kernel variant; else
+    beta = 0)."""
     d = _corner(elems, a, i, node_u, elem_nodes)
-    if beta > 0.0:
-        d += beta * _corner(elems, a, i, node_v, elem_nodes)
+    if ti.static(rayleigh):
+        if beta > 0.0:
+            d += beta * _corner(elems, a, i, node_v, elem_nodes)
     return d
 
 
 @ti.func
-def _corners(elems: ti.template(), node_u: ti.template(), node_v: ti.template(), elem_nodes: ti.template(), beta):
+def _corners(
+    elems: ti.template(),
+    node_u: ti.template(),
+    node_v: ti.template(),
+    elem_nodes: ti.template(),
+    beta,
+    rayleigh: ti.template(),
+):
     """Corner displacements U[a][i] relative to corner 0 (U[0] = 0), at u + beta v."""
     return [[_splat(0.0), _splat(0.0)]] + [
-        [_corner_at(elems, a, i, node_u, node_v, elem_nodes, beta) for i in ti.static(range(2))]
+        [_corner_at(elems, a, i, node_u, node_v, elem_nodes, beta, rayleigh) for i in ti.static(range(2))]
         for a in ti.static(range(1, 4))
     ]
 
@@ -272,14 +282,17 @@ def solid_forces(
     elem_visc_Q: ti.template(),
     visc_coeff: ti.template(),
     viscous: ti.template(),
+    rayleigh: ti.template(),
 ):
     """Internal forces of blocks block_lo..block_hi - 1 into their slots; their strain energy and
-    an inverted element into the partial sums at diag[part + P_*] (the calling thread's)."""
+    an inverted element into the partial sums at diag[part + P_*] (the calling thread's).
+    `viscous` and `rayleigh` (compile time) compile the Prony terms and the stiffness-
+    proportional damping beta in (the dynamic kernel variants)."""
     energy = 0.0  # local sum, written to diag once
     for b in range(block_lo, block_hi):
         elems = _lane_elements(b, lane_elem)
         real = [lane_elem[b, ln] >= 0 for ln in ti.static(range(LANES))]
-        U = _corners(elems, node_u, node_v, elem_nodes, beta)
+        U = _corners(elems, node_u, node_v, elem_nodes, beta, rayleigh)
         f = [[_splat(0.0), _splat(0.0)] for _a in ti.static(range(4))]
         W, min_j, ev = _element_forces(
             b,
@@ -344,7 +357,7 @@ def solid_stiffness_bound(
     for b in range(n_block):
         elems = _lane_elements(b, lane_elem)
         real = [lane_elem[b, ln] >= 0 for ln in ti.static(range(LANES))]
-        U = _corners(elems, node_u, node_u, elem_nodes, 0.0)
+        U = _corners(elems, node_u, node_u, elem_nodes, 0.0, False)
         h = rel * ti.sqrt(ti.abs(lane_area0[b]))
         row = ti.Matrix.zero(float, 8, LANES)  # row sums of |K_e|, row 2a + i
         for c in range(8):

@@ -20,13 +20,16 @@ and nodes, and the threads meet at barriers between the phases of a step (`_step
 over elements and nodes are formed per thread and added in thread order, so a run is
 bitwise reproducible for a given thread count (and differs from another count in the
 round-off only). With iparams[I_MOVE] = 0 it only evaluates the residual, energies and
-contact sums at the current state. `viscous` compiles the Prony terms in (true dynamics
-with a Prony series only): without them the step kernel compiles faster.
+contact sums at the current state. `variant` (`kernels.variant`) says which code is compiled
+in: friction, the probe, dynamics (else the coarse modes and the adaptive damping of the
+relaxation), the Prony terms; `launch_advance` picks it from the parameter arrays.
 """
 
+import numpy as np
 import taichi as ti
 
 from . import diag as D
+from . import variant as V
 from .contact import contact_forces, contact_search, n_search_boxes, node_normals, search_boxes
 from .membrane import bending_forces, cell_areas, gas_pressures, membrane_forces, membrane_stiffness_bound
 from .solid import VISCO_INIT, VISCO_OFF, solid_forces, solid_stiffness_bound
@@ -292,30 +295,33 @@ def _node_sums(
     fparams: ti.template(),
     iparams: ti.template(),
     diag: ti.template(),
+    dynamic: ti.template(),
 ):
-    """The nodes' share of the Rayleigh quotient (adaptive damping) and of the force on the
-    rigid bone (dynamics), nodes node_lo..node_hi - 1, into the partial sums at diag[part + P_*].
-    r(n) - r(n-1) = -K v(n-1/2) dt, so omega^2 = -sum (dr . v) / (dt sum m v^2)."""
+    """The nodes' share of the Rayleigh quotient (adaptive damping, relaxation) and of the force
+    on the rigid bone (dynamics), nodes node_lo..node_hi - 1, into the partial sums at
+    diag[part + P_*]. r(n) - r(n-1) = -K v(n-1/2) dt, so omega^2 = -sum (dr . v) / (dt sum m v^2)."""
     dt = fparams[F_DT]
-    if iparams[I_DAMPING] == DAMP_ADAPTIVE:
-        rq_num = 0.0  # local sums, written to diag once
-        rq_den = 0.0
-        for i in range(node_lo, node_hi):
-            im = node_inv_mass[i]
-            dr = node_r[i] - node_r_prev[i]
-            v = node_v[i]
-            for k in ti.static(range(2)):
-                if im[k] > 0.0:
-                    rq_num += -dr[k] * v[k] / dt
-                    rq_den += v[k] * v[k] / im[k]
-        diag[part + D.P_RQ_NUM] = rq_num
-        diag[part + D.P_RQ_DEN] = rq_den
-    if iparams[I_DYNAMIC] != 0 and iparams[I_BONE_RIGID] != 0:
-        fy = 0.0
-        for i in range(node_lo, node_hi):
-            if node_group[i] == D.GROUP_BONE:
-                fy += node_r[i][1]
-        diag[part + D.P_BONE_FY] = fy
+    if ti.static(not dynamic):
+        if iparams[I_DAMPING] == DAMP_ADAPTIVE:
+            rq_num = 0.0  # local sums, written to diag once
+            rq_den = 0.0
+            for i in range(node_lo, node_hi):
+                im = node_inv_mass[i]
+                dr = node_r[i] - node_r_prev[i]
+                v = node_v[i]
+                for k in ti.static(range(2)):
+                    if im[k] > 0.0:
+                        rq_num += -dr[k] * v[k] / dt
+                        rq_den += v[k] * v[k] / im[k]
+            diag[part + D.P_RQ_NUM] = rq_num
+            diag[part + D.P_RQ_DEN] = rq_den
+    if ti.static(dynamic):
+        if iparams[I_BONE_RIGID] != 0:
+            fy = 0.0
+            for i in range(node_lo, node_hi):
+                if node_group[i] == D.GROUP_BONE:
+                    fy += node_r[i][1]
+            diag[part + D.P_BONE_FY] = fy
 
 
 @ti.func
@@ -327,85 +333,92 @@ def _damping_and_modes(
     fparams: ti.template(),
     iparams: ti.template(),
     diag: ti.template(),
+    dynamic: ti.template(),
 ):
-    """Thread 0: the damping coefficient (into D_DAMP), the rigid bone's velocity (D_BONE_V) and
-    the coarse modes' update (their kinetic sums into thread 0's partials), from the partial
-    sums of every thread."""
+    """Thread 0: the damping coefficient (into D_DAMP), the rigid bone's velocity (D_BONE_V,
+    dynamics) and the coarse modes' update (relaxation; their kinetic sums into thread 0's
+    partials), from the partial sums of every thread."""
     n_thread = iparams[I_THREADS]
     n_mode = iparams[I_MODES]
     dt = fparams[F_DT]
     mode = iparams[I_DAMPING]
-    if mode == DAMP_ADAPTIVE:
-        # the Rayleigh quotient of the current motion; the motion left late in an increment is
-        # the slowest mode, so c = 2 omega damps it critically (Underwood's idea, without
-        # dividing by small per-dof velocities)
-        rq_num = 0.0
-        rq_den = 0.0
-        for s in range(n_thread):
-            rq_num += diag[D.DIAG_HEAD + s * D.N_PART + D.P_RQ_NUM]
-            rq_den += diag[D.DIAG_HEAD + s * D.N_PART + D.P_RQ_DEN]
-        for j in range(n_mode):
-            # the coarse modes' share: the sum stays the quadratic form of the physical
-            # velocity v + Phi q' (their residual is Phi^T r)
-            st = mode_state[j]
-            if st[MODE_INV_MASS] > 0.0:
-                rq_num += -(st[MODE_G] - st[MODE_R]) * st[MODE_V] / dt
-                rq_den += st[MODE_V] * st[MODE_V] / st[MODE_INV_MASS]
-        diag[D.D_RQ_NUM] = rq_num
-        diag[D.D_RQ_DEN] = rq_den
+    if ti.static(not dynamic):
+        if mode == DAMP_ADAPTIVE:
+            # the Rayleigh quotient of the current motion; the motion left late in an increment is
+            # the slowest mode, so c = 2 omega damps it critically (Underwood's idea, without
+            # dividing by small per-dof velocities)
+            rq_num = 0.0
+            rq_den = 0.0
+            for s in range(n_thread):
+                rq_num += diag[D.DIAG_HEAD + s * D.N_PART + D.P_RQ_NUM]
+                rq_den += diag[D.DIAG_HEAD + s * D.N_PART + D.P_RQ_DEN]
+            for j in range(n_mode):
+                # the coarse modes' share: the sum stays the quadratic form of the physical
+                # velocity v + Phi q' (their residual is Phi^T r)
+                st = mode_state[j]
+                if st[MODE_INV_MASS] > 0.0:
+                    rq_num += -(st[MODE_G] - st[MODE_R]) * st[MODE_V] / dt
+                    rq_den += st[MODE_V] * st[MODE_V] / st[MODE_INV_MASS]
+            diag[D.D_RQ_NUM] = rq_num
+            diag[D.D_RQ_DEN] = rq_den
     c = fparams[F_DAMP_FIXED]
-    if mode == DAMP_ADAPTIVE:
-        # The estimates are noisy (contact on/off; round-off, whose share grows like 1/|v| as the
-        # motion dies out) while the lowest mode changes slowly: smooth them geometrically,
-        # omega2 <- omega2 (est / omega2)^0.05, and within an increment never let omega2 rise
-        # above 4x its lowest value so far (a new contact stiffens the slowest mode modestly;
-        # noise alone would keep raising it and overdamp the slow mode).
-        num = diag[D.D_RQ_NUM]
-        den = diag[D.D_RQ_DEN]
-        w2 = diag[D.D_OMEGA2]
-        if num > 0.0 and den > 0.0:
-            est = num / den
-            if w2 <= 0.0:
-                w2 = est
-                diag[D.D_OMEGA2_MIN] = est
-            else:
-                w2 = ti.min(w2 * ti.pow(est / w2, 0.05), 4.0 * diag[D.D_OMEGA2_MIN])
-                diag[D.D_OMEGA2_MIN] = ti.min(diag[D.D_OMEGA2_MIN], w2)
-        diag[D.D_OMEGA2] = w2
-        c = ti.min(2.0 * ti.sqrt(ti.max(w2, 0.0)), fparams[F_DAMP_MAX])
-    elif mode == DAMP_NONE:
+    if mode == DAMP_NONE:
         c = 0.0
+    if ti.static(not dynamic):
+        if mode == DAMP_ADAPTIVE:
+            # The estimates are noisy (contact on/off; round-off, whose share grows like 1/|v| as the
+            # motion dies out) while the lowest mode changes slowly: smooth them geometrically,
+            # omega2 <- omega2 (est / omega2)^0.05, and within an increment never let omega2 rise
+            # above 4x its lowest value so far (a new contact stiffens the slowest mode modestly;
+            # noise alone would keep raising it and overdamp the slow mode).
+            num = diag[D.D_RQ_NUM]
+            den = diag[D.D_RQ_DEN]
+            w2 = diag[D.D_OMEGA2]
+            if num > 0.0 and den > 0.0:
+                est = num / den
+                if w2 <= 0.0:
+                    w2 = est
+                    diag[D.D_OMEGA2_MIN] = est
+                else:
+                    w2 = ti.min(w2 * ti.pow(est / w2, 0.05), 4.0 * diag[D.D_OMEGA2_MIN])
+                    diag[D.D_OMEGA2_MIN] = ti.min(diag[D.D_OMEGA2_MIN], w2)
+            diag[D.D_OMEGA2] = w2
+            c = ti.min(2.0 * ti.sqrt(ti.max(w2, 0.0)), fparams[F_DAMP_MAX])
     diag[D.D_DAMP] = c
     cd = c * dt
-    if iparams[I_DYNAMIC] != 0 and iparams[I_BONE_RIGID] != 0:
-        # the bone's equation of motion: M a = (force of the tissue on the bone) - push
-        fy = 0.0
-        for s in range(n_thread):
-            fy += diag[D.DIAG_HEAD + s * D.N_PART + D.P_BONE_FY]
-        im_b = fparams[F_BONE_INV_MASS]
-        bone_v = ((2.0 - cd) * diag[D.D_BONE_V] + 2.0 * start * dt * (fy - fparams[F_BONE_PUSH]) * im_b) / (2.0 + cd)
-        diag[D.D_BONE_V] = bone_v
-        diag[D.D_BONE_U] += dt * bone_v
+    if ti.static(dynamic):
+        if iparams[I_BONE_RIGID] != 0:
+            # the bone's equation of motion: M a = (force of the tissue on the bone) - push
+            fy = 0.0
+            for s in range(n_thread):
+                fy += diag[D.DIAG_HEAD + s * D.N_PART + D.P_BONE_FY]
+            im_b = fparams[F_BONE_INV_MASS]
+            bone_v = ((2.0 - cd) * diag[D.D_BONE_V] + 2.0 * start * dt * (fy - fparams[F_BONE_PUSH]) * im_b) / (
+                2.0 + cd
+            )
+            diag[D.D_BONE_V] = bone_v
+            diag[D.D_BONE_U] += dt * bone_v
     ke = 0.0
     ke_mid = 0.0
-    for j in range(n_mode):
-        # coarse modes (relaxation only): the same update for q; the node update adds Phi dq to u
-        st = mode_state[j]
-        st[MODE_DU] = 0.0
-        im = st[MODE_INV_MASS]
-        if im > 0.0:
-            g = st[MODE_G]
-            q_old = st[MODE_V]
-            q = ((2.0 - cd) * q_old + 2.0 * start * dt * g * im) / (2.0 + cd)
-            if ti.math.isnan(q) or ti.math.isinf(q):
-                diag[D.D_NONFINITE] = _mode_node(j, mode_group, mode_group_dof) + 1
-            else:
-                ke += 0.5 * q * q / im
-                ke_mid += 0.5 * q_old * q / im
-                st[MODE_V] = q
-                st[MODE_R] = g
-                st[MODE_DU] = dt * q
-        mode_state[j] = st
+    if ti.static(not dynamic):
+        for j in range(n_mode):
+            # coarse modes (relaxation only): the same update for q; the node update adds Phi dq to u
+            st = mode_state[j]
+            st[MODE_DU] = 0.0
+            im = st[MODE_INV_MASS]
+            if im > 0.0:
+                g = st[MODE_G]
+                q_old = st[MODE_V]
+                q = ((2.0 - cd) * q_old + 2.0 * start * dt * g * im) / (2.0 + cd)
+                if ti.math.isnan(q) or ti.math.isinf(q):
+                    diag[D.D_NONFINITE] = _mode_node(j, mode_group, mode_group_dof) + 1
+                else:
+                    ke += 0.5 * q * q / im
+                    ke_mid += 0.5 * q_old * q / im
+                    st[MODE_V] = q
+                    st[MODE_R] = g
+                    st[MODE_DU] = dt * q
+            mode_state[j] = st
     diag[D.DIAG_HEAD + D.P_KE] += ke
     diag[D.DIAG_HEAD + D.P_KE_MID] += ke_mid
 
@@ -431,9 +444,12 @@ def _update_nodes(
     fparams: ti.template(),
     iparams: ti.template(),
     diag: ti.template(),
+    dynamic: ti.template(),
 ):
     """The central-difference update of nodes node_lo..node_hi - 1 with the damping of this step
-    (D_DAMP); their residual, kinetic and reaction sums into the partials at diag[part + P_*]."""
+    (D_DAMP); their residual, kinetic and reaction sums into the partials at diag[part + P_*].
+    `dynamic` (compile time, the kernel variant): the plate's table and the rigid bone, else
+    the coarse modes."""
     n_mode = iparams[I_MODES]
     dt = fparams[F_DT]
     contact_mass = fparams[F_CONTACT_MASS]
@@ -441,7 +457,7 @@ def _update_nodes(
     inv_2_cd = 1.0 / (2.0 + cd)
     plate_v = 0.0
     bone_v = 0.0
-    if iparams[I_DYNAMIC] != 0:
+    if ti.static(dynamic):
         k_tab = int(diag[D.D_STEPS]) - iparams[I_TABLE_START]
         plate_v = (plate_motion[k_tab + 1] - plate_motion[k_tab]) / dt
         if part == D.DIAG_HEAD:  # thread 0's partials: one thread writes the plate position
@@ -483,15 +499,16 @@ def _update_nodes(
                 diag[part + D.P_REACT + 2 * grp + k] += -r[k]
                 ref2 += r[k] * r[k]
         u = node_u[i] + dt * v
-        if n_mode > 0:
-            # u += Phi dq as a gather over the node's modes (at most NODE_MODES per component,
-            # ascending: the sums a scatter mode by mode would form, without atomics)
-            for k in ti.static(range(2)):
-                for s in ti.static(range(NODE_MODES)):
-                    slot = (2 * i + k) * NODE_MODES + s
-                    m = node_mode[slot]
-                    if m >= 0:
-                        u[k] += mode_state[m][MODE_DU] * node_mode_weight[slot]
+        if ti.static(not dynamic):
+            if n_mode > 0:
+                # u += Phi dq as a gather over the node's modes (at most NODE_MODES per component,
+                # ascending: the sums a scatter mode by mode would form, without atomics)
+                for k in ti.static(range(2)):
+                    for s in ti.static(range(NODE_MODES)):
+                        slot = (2 * i + k) * NODE_MODES + s
+                        m = node_mode[slot]
+                        if m >= 0:
+                            u[k] += mode_state[m][MODE_DU] * node_mode_weight[slot]
         if not (ti.math.isinf(u).any() or ti.math.isnan(u).any() or ti.math.isnan(r).any()):
             node_v[i] = v
             node_u[i] = u
@@ -571,14 +588,15 @@ def _step(
     fparams: ti.template(),
     iparams: ti.template(),
     diag: ti.template(),
-    viscous: ti.template(),
+    variant: ti.template(),
 ):
     """One step, thread t's share: the contact search, solid forces, nodal gather and node
     update over its slice of slaves, element blocks and nodes (and of the search boxes and mode
     groups); the gas cells, membranes and bending on the last thread, alongside; contact forces,
     the coarse modes' sums and the damping on thread 0, between barriers (the few contacts and
     modes: parallel pieces would cost more barriers than they save). With iparams[I_MOVE] = 0
-    only the forces."""
+    only the forces. `variant`: the code compiled in (`kernels.variant`)."""
+    dynamic = ti.static(V.has(variant, V.DYNAMIC))
     n_thread = iparams[I_THREADS]
     part = D.DIAG_HEAD + t * D.N_PART  # this thread's partial sums
     move = iparams[I_MOVE] != 0
@@ -586,7 +604,7 @@ def _step(
     if not move and visc_mode != VISCO_INIT:
         visc_mode = VISCO_OFF  # evaluating only: leave the viscous history alone
     plate_y = 0.0
-    if iparams[I_DYNAMIC] != 0:
+    if ti.static(dynamic):
         plate_y = plate_motion[int(diag[D.D_STEPS]) - iparams[I_TABLE_START]]
     start = 0.5 if diag[D.D_STEPS] == 0.0 else 1.0  # central difference from rest: half a step first
     slave_lo, slave_hi = _span(iparams[I_SLAVES], t, n_thread)
@@ -642,7 +660,8 @@ def _step(
         elem_visc_S,
         elem_visc_Q,
         visc_coeff,
-        viscous,
+        ti.static(V.has(variant, V.VISCOUS)),
+        dynamic,
     )
     if t == n_thread - 1:
         cell_areas(iparams[I_CELLS], node_X, node_u, seg_nodes, cell_seg_range, cell_origin, cell_area, diag)
@@ -718,20 +737,35 @@ def _step(
             iparams[I_FINGER_NODES],
             iparams[I_MODES],
             diag,
+            ti.static(V.has(variant, V.FRICTION)),
+            ti.static(V.has(variant, V.PROBE)),
         )
     _barrier(iparams, diag)
     if move:
-        grp_lo, grp_hi = _span(_n_mode_groups(iparams[I_MODES], mode_group), t, n_thread)
-        _mode_group_sums(
-            grp_lo, grp_hi, mode_group, mode_group_dof, mode_group_sum, node_mode_weight, node_r, node_contact_k
-        )
+        if ti.static(not dynamic):
+            grp_lo, grp_hi = _span(_n_mode_groups(iparams[I_MODES], mode_group), t, n_thread)
+            _mode_group_sums(
+                grp_lo, grp_hi, mode_group, mode_group_dof, mode_group_sum, node_mode_weight, node_r, node_contact_k
+            )
         _node_sums(
-            node_lo, node_hi, part, node_v, node_r, node_r_prev, node_inv_mass, node_group, fparams, iparams, diag
+            node_lo,
+            node_hi,
+            part,
+            node_v,
+            node_r,
+            node_r_prev,
+            node_inv_mass,
+            node_group,
+            fparams,
+            iparams,
+            diag,
+            dynamic,
         )
         _barrier(iparams, diag)
         if t == 0:
-            _mode_residuals(iparams[I_MODES], mode_group, mode_group_sum, mode_state, fparams[F_CONTACT_MASS])
-            _damping_and_modes(start, mode_group, mode_group_dof, mode_state, fparams, iparams, diag)
+            if ti.static(not dynamic):
+                _mode_residuals(iparams[I_MODES], mode_group, mode_group_sum, mode_state, fparams[F_CONTACT_MASS])
+            _damping_and_modes(start, mode_group, mode_group_dof, mode_state, fparams, iparams, diag, dynamic)
         _barrier(iparams, diag)
         _update_nodes(
             node_lo,
@@ -753,6 +787,7 @@ def _step(
             fparams,
             iparams,
             diag,
+            dynamic,
         )
     _barrier(iparams, diag)
     if t == 0:
@@ -828,7 +863,7 @@ def advance(
     iparams: nd,
     diag: nd,
     n_steps: ti.i32,
-    viscous: ti.template(),
+    variant: ti.template(),
 ):
     """n_steps steps (or, with iparams[I_MOVE] = 0, one evaluation of the forces) on
     iparams[I_THREADS] threads. The kernel's parallel loop has THREAD_STRIDE iterations per
@@ -907,9 +942,33 @@ def advance(
                         fparams,
                         iparams,
                         diag,
-                        viscous,
+                        variant,
                     )
             _leave(t, iparams, diag)
+
+
+def step_variant(fparams: np.ndarray, iparams: np.ndarray, viscous: bool = False) -> int:
+    """The `advance` variant (`kernels.variant` bits) that these parameter arrays need; a
+    RuntimeError for a combination no variant has the code for (a caller's mistake)."""
+    variant = V.VISCOUS if viscous else 0
+    if fparams[F_MU] > 0.0:
+        variant |= V.FRICTION
+    if fparams[F_PROBE_R] > 0.0 or iparams[I_PROBE] != 0:
+        variant |= V.PROBE
+    if iparams[I_DYNAMIC] != 0:
+        variant |= V.DYNAMIC
+        if iparams[I_MODES] != 0 or iparams[I_DAMPING] == DAMP_ADAPTIVE:
+            raise RuntimeError("step kernel: dynamics runs without coarse modes and adaptive damping (MODES, DAMPING)")
+    elif fparams[F_BETA] != 0.0 or iparams[I_BONE_RIGID] != 0 or viscous:
+        raise RuntimeError("step kernel: Rayleigh beta, the rigid bone and Prony terms need DYNAMIC set")
+    return variant
+
+
+def launch_advance(dev, n_steps: int, viscous: bool = False) -> None:
+    """Launch `advance` for n_steps steps (with iparams[I_MOVE] = 0: one evaluation) on the
+    arrays of `dev` (`device.DeviceArrays`), in the variant its parameters need; `viscous`
+    compiles the Prony terms in."""
+    dev.call(advance, n_steps=n_steps, variant=step_variant(dev.fparams, dev.iparams, viscous))
 
 
 @ti.kernel
