@@ -7,6 +7,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from conftest import SCENES
@@ -66,3 +67,49 @@ def test_guard_rail_stops_with_exit_3_and_keeps_the_converged_history(tmp_path, 
     with open(out / "history.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) >= kept and len(rows) == summary["increments_converged"] + 1
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_the_step_flags_a_non_finite_node_and_keeps_its_state(bad):
+    """The node update's bit test of u + r catches NaN and either infinity: a poisoned
+    displacement is reported (D_NONFINITE = 1 + the node, or a neighbour whose force it
+    spoiled and which comes first) and the node's u is not overwritten."""
+    from test_contact import block_on_plate
+
+    from tisim.kernels import diag as D
+    from tisim.kernels import step as K
+
+    model, h, sides = block_on_plate()
+    node = int(sides["bottom"][2])  # a free node
+    u = np.zeros((model.n_nodes, 2))
+    h.set_u(u)
+    h.relax.reset_motion()
+    h.relax.update_masses()
+    h.dev.set_params(MODES=0)  # no coarse modes: they would carry the NaN to every node they move
+    K.launch_advance(h.dev, 1)
+    assert h.dev.get("diag")[D.D_NONFINITE] == 0.0  # a clean step first
+    u = h.dev.get("node_u")
+    u[node, 1] = bad
+    h.set_u(u)
+    K.launch_advance(h.dev, 1)
+    flagged = int(h.dev.get("diag")[D.D_NONFINITE]) - 1
+    near = set(model.elem_nodes[(model.elem_nodes == node).any(1)].ravel())
+    assert flagged in near
+    np.testing.assert_array_equal(h.dev.get("node_u")[node], u[node])
+
+
+def test_the_non_finite_bit_test_separates_inf_and_nan_from_every_finite_double(taichi_cpu):
+    import taichi as ti
+
+    from tisim.kernels.step import _nonfinite
+
+    @ti.kernel
+    def flags(x: ti.types.ndarray(), out: ti.types.ndarray()):
+        for i in range(x.shape[0]):
+            out[i] = int(_nonfinite(x[i]))
+
+    finite = [0.0, -0.0, 1.0, -2.5, 5e-324, -2.2e-308, 1e308, -np.finfo(float).max, np.finfo(float).max]
+    x = np.array(finite + [np.inf, -np.inf, np.nan, -np.nan])
+    out = np.zeros(len(x), np.int32)
+    flags(x, out)
+    np.testing.assert_array_equal(out, [0] * len(finite) + [1] * 4)

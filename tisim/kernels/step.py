@@ -113,6 +113,12 @@ def _n_blocks(iparams: ti.template(), lane_elem: ti.template()):
 
 
 @ti.func
+def _nonfinite(x):
+    """Whether x is inf or NaN: all its exponent bits set, a bit test (fast math may fold x != x)."""
+    return ((ti.bit_cast(ti.cast(x, ti.f64), ti.u64) >> 52) & 0x7FF) == 0x7FF
+
+
+@ti.func
 def _span(n, t, n_thread):
     """Thread t's share [lo, hi) of n items: contiguous, in thread order."""
     return (t * n) // n_thread, ((t + 1) * n) // n_thread
@@ -410,7 +416,7 @@ def _damping_and_modes(
                 g = st[MODE_G]
                 q_old = st[MODE_V]
                 q = ((2.0 - cd) * q_old + 2.0 * start * dt * g * im) / (2.0 + cd)
-                if ti.math.isnan(q) or ti.math.isinf(q):
+                if _nonfinite(q):
                     diag[D.D_NONFINITE] = _mode_node(j, mode_group, mode_group_dof) + 1
                 else:
                     ke += 0.5 * q * q / im
@@ -492,10 +498,8 @@ def _update_nodes(
                 ke_mid += half_mv * v_old
             else:
                 v[k] = 0.0  # held, or moving with the plate (seams) or the rigid bone, vertically
-                if k == 1 and grp == D.GROUP_SUPPORT:
-                    v[k] = plate_v
-                if k == 1 and grp == D.GROUP_BONE:
-                    v[k] = bone_v
+                if ti.static(dynamic and k == 1):
+                    v[k] = ti.select(grp == D.GROUP_SUPPORT, plate_v, ti.select(grp == D.GROUP_BONE, bone_v, 0.0))
                 diag[part + D.P_REACT + 2 * grp + k] += -r[k]
                 ref2 += r[k] * r[k]
         u = node_u[i] + dt * v
@@ -509,7 +513,8 @@ def _update_nodes(
                         m = node_mode[slot]
                         if m >= 0:
                             u[k] += mode_state[m][MODE_DU] * node_mode_weight[slot]
-        if not (ti.math.isinf(u).any() or ti.math.isnan(u).any() or ti.math.isnan(r).any()):
+        # one test of the sum: a non-finite term makes it inf or NaN (finite terms do not overflow)
+        if not _nonfinite(u[0] + u[1] + ti.cast(r[0], ti.f64) + ti.cast(r[1], ti.f64)):
             node_v[i] = v
             node_u[i] = u
         elif diag[part + D.P_NONFINITE] == 0.0:
