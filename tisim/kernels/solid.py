@@ -51,36 +51,18 @@ def _lane_elements(b, lane_elem: ti.template()):
 
 
 @ti.func
-def _corner(elems: ti.template(), a: ti.template(), i: ti.template(), node_u: ti.template(), elem_nodes: ti.template()):
-    """Component i of corner a's displacement relative to corner 0, per lane. node_u is always
-    f64; the difference is formed in f64 and only then rounded to the working precision, so f32
-    runs keep the element-scale resolution (sum of gradients is zero: the shift does not change F)."""
-    return ti.Vector(
-        [
-            ti.cast(node_u[elem_nodes[elems[ln], a]][i] - node_u[elem_nodes[elems[ln], 0]][i], float)
-            for ln in ti.static(range(LANES))
-        ]
-    )
+def _deltas(nodes: ti.template(), node_a: ti.template()):
+    """node_a (f64 2-vectors) at corners 1..3 of one element less at corner 0, each node read once."""
+    x0 = node_a[nodes[0]]
+    return [node_a[nodes[a]] - x0 for a in ti.static(range(1, 4))]
 
 
 @ti.func
-def _corner_at(
-    elems: ti.template(),
-    a: ti.template(),
-    i: ti.template(),
-    node_u: ti.template(),
-    node_v: ti.template(),
-    elem_nodes: ti.template(),
-    beta,
-    rayleigh: ti.template(),
-):
-    """`_corner` at u + beta v (`rayleigh`, compile time: the dynamic kernel variant; else
-    beta = 0)."""
-    d = _corner(elems, a, i, node_u, elem_nodes)
-    if ti.static(rayleigh):
-        if beta > 0.0:
-            d += beta * _corner(elems, a, i, node_v, elem_nodes)
-    return d
+def _lanes(deltas: ti.template(), a: ti.template(), i: ti.template()):
+    """Component i of corner a's delta (`_deltas`) per lane, rounded to the working precision only
+    now: node_u is always f64 and the difference is formed in f64, so f32 runs keep the
+    element-scale resolution (sum of gradients is zero: the shift does not change F)."""
+    return ti.Vector([ti.cast(deltas[ln][a - 1][i], float) for ln in ti.static(range(LANES))])
 
 
 @ti.func
@@ -92,21 +74,42 @@ def _corners(
     beta,
     rayleigh: ti.template(),
 ):
-    """Corner displacements U[a][i] relative to corner 0 (U[0] = 0), at u + beta v."""
+    """Corner displacements U[a][i] relative to corner 0 (U[0] = 0), per lane, at u + beta v
+    (`rayleigh`, compile time: the dynamic kernel variant; else beta = 0)."""
+    nodes = [[elem_nodes[elems[ln], a] for a in ti.static(range(4))] for ln in ti.static(range(LANES))]
+    du = [_deltas(nodes[ln], node_u) for ln in ti.static(range(LANES))]
     return [[_splat(0.0), _splat(0.0)]] + [
-        [_corner_at(elems, a, i, node_u, node_v, elem_nodes, beta, rayleigh) for i in ti.static(range(2))]
+        [_corner_at(nodes, du, a, i, node_v, beta, rayleigh) for i in ti.static(range(2))]
         for a in ti.static(range(1, 4))
     ]
 
 
 @ti.func
-def _history_S(elem_visc_S: ti.template(), elems: ti.template(), g: ti.template(), k: ti.template()):
+def _corner_at(
+    nodes: ti.template(),
+    du: ti.template(),
+    a: ti.template(),
+    i: ti.template(),
+    node_v: ti.template(),
+    beta,
+    rayleigh: ti.template(),
+):
+    """U[a][i] per lane from the displacement deltas du, plus beta times the velocity's."""
+    d = _lanes(du, a, i)
+    if ti.static(rayleigh):
+        if beta > 0.0:
+            d += beta * _lanes([_deltas(nodes[ln], node_v) for ln in ti.static(range(LANES))], a, i)
+    return d
+
+
+@ti.func
+def _history_S(elem_visc_S: ti.template(), elems: ti.template(), g, k: ti.template()):
     """Component k of S_iso at Gauss point g in the viscous history, per lane."""
     return ti.Vector([elem_visc_S[elems[ln], g][k] for ln in ti.static(range(LANES))])
 
 
 @ti.func
-def _history_Q(elem_visc_Q: ti.template(), elems: ti.template(), g: ti.template(), t, k: ti.template()):
+def _history_Q(elem_visc_Q: ti.template(), elems: ti.template(), g, t, k: ti.template()):
     """Component k of Prony term t's Q at Gauss point g, per lane."""
     return ti.Vector([elem_visc_Q[elems[ln], g, t][k] for ln in ti.static(range(LANES))])
 
@@ -115,7 +118,7 @@ def _history_Q(elem_visc_Q: ti.template(), elems: ti.template(), g: ti.template(
 def _viscous_stress(
     elems: ti.template(),
     real: ti.template(),
-    g: ti.template(),
+    g,
     F: ti.template(),
     P: ti.template(),
     n_terms,
@@ -159,6 +162,72 @@ def _viscous_stress(
 
 
 @ti.func
+def _gauss_point(
+    b,
+    g,
+    elems: ti.template(),
+    real: ti.template(),
+    U: ti.template(),
+    f: ti.template(),
+    law,
+    p0,
+    p1,
+    lane_grad: ti.template(),
+    lane_weight: ti.template(),
+    visc_terms,
+    visc_mode,
+    elem_visc_S: ti.template(),
+    elem_visc_Q: ti.template(),
+    visc_coeff: ti.template(),
+    viscous: ti.template(),
+):
+    """Gauss point g of block b's elements: adds its isochoric (Mooney-Rivlin) or whole
+    (corotational) internal force to f[a][i]; returns its weighted energy and J."""
+    grad = [[lane_grad[b, g, a, 0], lane_grad[b, g, a, 1]] for a in ti.static(range(4))]
+    H = [[_splat(0.0), _splat(0.0)], [_splat(0.0), _splat(0.0)]]
+    for a in ti.static(range(4)):
+        for i in ti.static(range(2)):
+            for j in ti.static(range(2)):
+                H[i][j] += U[a][i] * grad[a][j]
+    F = [1.0 + H[0][0], H[0][1], H[1][0], 1.0 + H[1][1]]
+    J = F[0] * F[3] - F[1] * F[2]
+    P00 = _splat(0.0)
+    P01 = _splat(0.0)
+    P10 = _splat(0.0)
+    P11 = _splat(0.0)
+    wg = _splat(0.0)
+    if law == MODEL_MOONEY_RIVLIN:
+        jm13 = inv_cbrt(ti.max(J, 1e-3))  # the lanes are independent chains
+        P00, P01, P10, P11, wg = mooney_rivlin_isochoric(F[0], F[1], F[2], F[3], J, jm13, p0, p1)
+        if ti.static(viscous):
+            if visc_mode != VISCO_OFF:
+                v00, v01, v10, v11 = _viscous_stress(
+                    elems,
+                    real,
+                    g,
+                    F,
+                    [P00, P01, P10, P11],
+                    visc_terms,
+                    visc_mode,
+                    elem_visc_S,
+                    elem_visc_Q,
+                    visc_coeff,
+                )
+                P00 += v00
+                P01 += v01
+                P10 += v10
+                P11 += v11
+    else:
+        P00, P01, P10, P11, wg = corotational(H[0][0], H[0][1], H[1][0], H[1][1], p0, p1)
+    # a Gauss point turned inside out contributes nothing (the element is reported bad)
+    w = ti.select(J > 0.0, lane_weight[b, g], 0.0)
+    for a in ti.static(range(4)):
+        f[a][0] += w * (P00 * grad[a][0] + P01 * grad[a][1])
+        f[a][1] += w * (P10 * grad[a][0] + P11 * grad[a][1])
+    return w * wg, J
+
+
+@ti.func
 def _element_forces(
     b,
     elems: ti.template(),
@@ -186,50 +255,32 @@ def _element_forces(
     p1 = lane_params[b, 1]
     W = _splat(0.0)
     min_j = _splat(1e30)
-    for g in ti.static(range(4)):
-        grad = [[lane_grad[b, g, a, 0], lane_grad[b, g, a, 1]] for a in ti.static(range(4))]
-        H = [[_splat(0.0), _splat(0.0)], [_splat(0.0), _splat(0.0)]]
-        for a in ti.static(range(4)):
-            for i in ti.static(range(2)):
-                for j in ti.static(range(2)):
-                    H[i][j] += U[a][i] * grad[a][j]
-        F = [1.0 + H[0][0], H[0][1], H[1][0], 1.0 + H[1][1]]
-        J = F[0] * F[3] - F[1] * F[2]
-        min_j = ti.min(min_j, J)
-        P00 = _splat(0.0)
-        P01 = _splat(0.0)
-        P10 = _splat(0.0)
-        P11 = _splat(0.0)
-        wg = _splat(0.0)
-        if law == MODEL_MOONEY_RIVLIN:
-            jm13 = inv_cbrt(ti.max(J, 1e-3))  # the lanes are independent chains
-            P00, P01, P10, P11, wg = mooney_rivlin_isochoric(F[0], F[1], F[2], F[3], J, jm13, p0, p1)
-            if ti.static(viscous):
-                if visc_mode != VISCO_OFF:
-                    v00, v01, v10, v11 = _viscous_stress(
-                        elems,
-                        real,
-                        g,
-                        F,
-                        [P00, P01, P10, P11],
-                        visc_terms,
-                        visc_mode,
-                        elem_visc_S,
-                        elem_visc_Q,
-                        visc_coeff,
-                    )
-                    P00 += v00
-                    P01 += v01
-                    P10 += v10
-                    P11 += v11
-        else:
-            P00, P01, P10, P11, wg = corotational(H[0][0], H[0][1], H[1][0], H[1][1], p0, p1)
-        # a Gauss point turned inside out contributes nothing (the element is reported bad)
-        w = ti.select(J > 0.0, lane_weight[b, g], 0.0)
-        W += w * wg
-        for a in ti.static(range(4)):
-            f[a][0] += w * (P00 * grad[a][0] + P01 * grad[a][1])
-            f[a][1] += w * (P10 * grad[a][0] + P11 * grad[a][1])
+    # the four Gauss points as a runtime loop over two unrolled pairs: two copies of the laws
+    # in Taichi's IR instead of four (its optimisation passes grow faster than the code: kernel
+    # compile time), and still two independent chains side by side for the CPU to overlap
+    for pair in range(2):
+        for half in ti.static(range(2)):
+            wg, J = _gauss_point(
+                b,
+                2 * pair + half,
+                elems,
+                real,
+                U,
+                f,
+                law,
+                p0,
+                p1,
+                lane_grad,
+                lane_weight,
+                visc_terms,
+                visc_mode,
+                elem_visc_S,
+                elem_visc_Q,
+                visc_coeff,
+                viscous,
+            )
+            W += wg
+            min_j = ti.min(min_j, J)
     # mean dilatation: A - A0 exactly from the reference corners and U, dA/dx_a from the
     # current corners (shoelace)
     X = [[lane_dX[b, a, 0], lane_dX[b, a, 1]] for a in ti.static(range(4))]
