@@ -25,11 +25,11 @@ def probe(
             for r in range(rounds):
                 for i in range(lo, hi):
                     a[i] = r * n + i
-                K._barrier(iparams, diag)
+                K._barrier(nt, iparams, diag)
                 for i in range(n):
                     if a[i] != r * n + i:
                         wrong[t] += 1
-                K._barrier(iparams, diag)
+                K._barrier(nt, iparams, diag)
             K._leave(t, iparams, diag)
 
 

@@ -404,32 +404,24 @@ def contact_forces(
         flags = slave_flags[p]
         sigma_n = _sigma(n, n_finger, modal)
 
-        ft = 0.0
-        if flags & FLAG_PLATE:
-            g = x[1] - plate_y - off
-            if g < 0.0:
-                fn, en = _normal_force(k, -g, delta)
-                ft = _friction(
-                    friction, slave_slip, slave_friction, slave_friction_start, p, KIND_PLATE, k, v[0] * dt, mu, fn
-                )
-                _apply(node_r, n, ti.Vector([ft, fn]), n_finger, diag)
-                diag[D_PLATE_FY] += fn
-                _record(diag, -g, en, fn, n, KIND_PLATE)
-                node_contact_k[n] += k * k_tangent * (1.0 + sigma_n)
-        _keep_friction(friction, slave_friction, p, KIND_PLATE, ft)
-
-        ft = 0.0
-        if flags & FLAG_WALL:
-            g = x[0] - off
-            if g < 0.0:
-                fn, en = _normal_force(k, -g, delta)
-                ft = _friction(
-                    friction, slave_slip, slave_friction, slave_friction_start, p, KIND_WALL, k, v[1] * dt, mu, fn
-                )
-                _apply(node_r, n, ti.Vector([fn, ft]), n_finger, diag)
-                _record(diag, -g, en, fn, n, KIND_WALL)
-                node_contact_k[n] += k * k_tangent * (1.0 + sigma_n)
-        _keep_friction(friction, slave_friction, p, KIND_WALL, ft)
+        # the plate (normal +y, at plate_y) and the symmetry wall (normal +x, at x = 0) in a
+        # runtime loop, one copy in Taichi's IR (kernel compile time)
+        for side in range(2):
+            on_plate = side == 0
+            kind = ti.select(on_plate, KIND_PLATE, KIND_WALL)
+            ft = 0.0
+            if flags & ti.select(on_plate, FLAG_PLATE, FLAG_WALL):
+                g = ti.select(on_plate, x[1], x[0]) - ti.select(on_plate, plate_y, 0.0) - off
+                if g < 0.0:
+                    fn, en = _normal_force(k, -g, delta)
+                    slip = ti.select(on_plate, v[0], v[1]) * dt
+                    ft = _friction(friction, slave_slip, slave_friction, slave_friction_start, p, kind, k, slip, mu, fn)
+                    _apply(node_r, n, ti.select(on_plate, ti.Vector([ft, fn]), ti.Vector([fn, ft])), n_finger, diag)
+                    if on_plate:
+                        diag[D_PLATE_FY] += fn
+                    _record(diag, -g, en, fn, n, kind)
+                    node_contact_k[n] += k * k_tangent * (1.0 + sigma_n)
+            _keep_friction(friction, slave_friction, p, kind, ft)
 
         if ti.static(probe):  # the kernel variant with a probe
             ft = 0.0

@@ -125,14 +125,14 @@ def _span(n, t, n_thread):
 
 
 @ti.func
-def _barrier(iparams: ti.template(), diag: ti.template()):
+def _barrier(n_thread, iparams: ti.template(), diag: ti.template()):
     """Wait until every thread of the launch has arrived here as often as this one. Taichi has
     no barrier inside a kernel; the threads count their arrivals in iparams[I_BARRIER]: the
     k-th barrier is passed when the count reaches k * n_thread (an atomic read-modify-write
     orders the memory accesses around it). A thread that waits SPIN_LIMIT rounds in vain sets
     D_THREADS_LOST (the host raises) and the barriers are skipped from then on, so that a
-    launch whose threads do not all run at once ends instead of hanging."""
-    n_thread = iparams[I_THREADS]
+    launch whose threads do not all run at once ends instead of hanging. n_thread: iparams[I_THREADS],
+    read once per step by the caller (fewer global reads in the IR: kernel compile time)."""
     if n_thread > 1 and diag[D.D_THREADS_LOST] == 0.0:
         arrived = ti.atomic_add(iparams[I_BARRIER], 1)
         target = (arrived // n_thread + 1) * n_thread
@@ -183,7 +183,7 @@ def _combine_partials(n_thread, diag: ti.template()):
         diag[D.D_KE] += diag[part + D.P_KE]
         diag[D.D_KE_MID] += diag[part + D.P_KE_MID]
         diag[D.D_REF2] += diag[part + D.P_REF2]
-        for k in ti.static(range(8)):
+        for k in range(8):  # a runtime loop: one read and one write in the IR (compile time)
             diag[D.D_REACT + k] += diag[part + D.P_REACT + k]
         if diag[D.D_BAD_ELEM] == 0.0:
             diag[D.D_BAD_ELEM] = diag[part + D.P_BAD_ELEM]
@@ -506,9 +506,10 @@ def _update_nodes(
         if ti.static(not dynamic):
             if n_mode > 0:
                 # u += Phi dq as a gather over the node's modes (at most NODE_MODES per component,
-                # ascending: the sums a scatter mode by mode would form, without atomics)
+                # ascending: the sums a scatter mode by mode would form, without atomics); a runtime
+                # loop over them, one copy in Taichi's IR per component (kernel compile time)
                 for k in ti.static(range(2)):
-                    for s in ti.static(range(NODE_MODES)):
+                    for s in range(NODE_MODES):
                         slot = (2 * i + k) * NODE_MODES + s
                         m = node_mode[slot]
                         if m >= 0:
@@ -622,7 +623,7 @@ def _step(
         search_boxes(
             box_lo, box_hi, iparams[I_SKIN_SEGS], iparams[I_SURF_SEGS], node_X, node_u, surf_seg_nodes, surf_box
         )
-    _barrier(iparams, diag)
+    _barrier(n_thread, iparams, diag)
     contact_search(
         slave_lo,
         slave_hi,
@@ -705,10 +706,10 @@ def _step(
             iparams[I_SLOT_HINGE],
             diag,
         )
-    _barrier(iparams, diag)
+    _barrier(n_thread, iparams, diag)
     _gather(node_lo, node_hi, node_slot_start, node_slot_index, slot_force, node_r, node_contact_k)
     node_normals(slave_lo, slave_hi, node_X, node_u, slave_node, slave_neighbors, node_normal)
-    _barrier(iparams, diag)
+    _barrier(n_thread, iparams, diag)
     if t == 0:
         contact_forces(
             iparams[I_SLAVES],
@@ -745,7 +746,7 @@ def _step(
             ti.static(V.has(variant, V.FRICTION)),
             ti.static(V.has(variant, V.PROBE)),
         )
-    _barrier(iparams, diag)
+    _barrier(n_thread, iparams, diag)
     if move:
         if ti.static(not dynamic):
             grp_lo, grp_hi = _span(_n_mode_groups(iparams[I_MODES], mode_group), t, n_thread)
@@ -766,12 +767,12 @@ def _step(
             diag,
             dynamic,
         )
-        _barrier(iparams, diag)
+        _barrier(n_thread, iparams, diag)
         if t == 0:
             if ti.static(not dynamic):
                 _mode_residuals(iparams[I_MODES], mode_group, mode_group_sum, mode_state, fparams[F_CONTACT_MASS])
             _damping_and_modes(start, mode_group, mode_group_dof, mode_state, fparams, iparams, diag, dynamic)
-        _barrier(iparams, diag)
+        _barrier(n_thread, iparams, diag)
         _update_nodes(
             node_lo,
             node_hi,
@@ -794,12 +795,12 @@ def _step(
             diag,
             dynamic,
         )
-    _barrier(iparams, diag)
+    _barrier(n_thread, iparams, diag)
     if t == 0:
         _combine_partials(n_thread, diag)
         if move:
             diag[D.D_STEPS] += 1.0
-    _barrier(iparams, diag)
+    _barrier(n_thread, iparams, diag)
 
 
 @ti.kernel
