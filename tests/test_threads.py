@@ -54,16 +54,15 @@ def test_threads_that_cannot_meet_end_with_a_diagnostic():
 
 
 def test_host_raises_on_a_lost_thread_and_resets_the_flag():
-    class Array:
-        def from_numpy(self, value):
-            self.value = value
-
     class Dev:
         iparams = np.zeros(K.N_IPARAMS, np.int32)
-        arrays = {"diag": Array()}
+        arrays = {}
 
         def set_params(self):
             self.uploaded = True
+
+        def put(self, name, value):
+            self.arrays[name] = value
 
     dev = Dev()
     dev.iparams[K.I_THREADS] = 2
@@ -73,7 +72,7 @@ def test_host_raises_on_a_lost_thread_and_resets_the_flag():
     diag[D.D_THREADS_LOST] = 1.0
     with pytest.raises(NumericalFailure, match="2 threads did not run at once"):
         check_threads(dev, diag)
-    assert dev.uploaded and dev.arrays["diag"].value[D.D_THREADS_LOST] == 0.0
+    assert dev.uploaded and dev.arrays["diag"][D.D_THREADS_LOST] == 0.0
 
 
 @pytest.fixture(scope="module")

@@ -2,14 +2,22 @@
 
 The kernels in `tisim.kernels` take every array as an argument (no global
 fields), so one compiled kernel serves every model of the same precision.
+
+On the CPU the host reads and writes the arrays through NumPy views of their memory
+(`host_view`): Taichi's own from_numpy / to_numpy launch a copy kernel, one compiled per
+array type (~20 of them, ~1 s of a cold start, and a launch per transfer). Other archs
+keep Taichi's copies.
 """
 
 from __future__ import annotations
 
+import ctypes
 import inspect
 
 import numpy as np
 import taichi as ti
+from taichi.lang import impl
+from taichi.lang.util import to_numpy_type
 
 from .kernels import diag as D
 from .kernels import step as K
@@ -72,12 +80,27 @@ _MODEL_ARRAYS = (
 
 # the state itself: displacements are kept in f64 whatever the working precision
 _ALWAYS_F64 = {
+    "diag",
     "node_X",
     "node_u",
     "node_normal",
     "plate_motion",
     "surf_box",
-}  # geometry; material math stays in the working precision
+}  # geometry and the diagnostics buffer; material math stays in the working precision
+
+
+def host_view(arr: ti.Ndarray) -> np.ndarray | None:
+    """A NumPy view of the memory of Taichi ndarray `arr` (shape: its shape and element
+    shape) where it lives in host memory, the CPU archs; None elsewhere. Valid while `arr`
+    and the Taichi runtime that made it live; CPU kernels have finished when a launch
+    returns, so the view then shows their results."""
+    if impl.current_cfg().arch not in (ti.x64, ti.arm64):
+        return None
+    dtype = np.dtype(to_numpy_type(arr.arr.element_data_type()))
+    shape = tuple(arr.arr.total_shape())
+    ptr = impl.get_runtime().prog.get_ndarray_data_ptr_as_int(arr.arr)
+    buf = (ctypes.c_char * (int(np.prod(shape)) * dtype.itemsize)).from_address(ptr)
+    return np.frombuffer(buf, dtype=dtype).reshape(shape)
 
 
 def lane_layout(model: Model) -> dict:
@@ -160,6 +183,8 @@ class DeviceArrays:
         self.np_fp = np.float64 if precision == "f64" else np.float32
         self.ti_fp = ti.f64 if precision == "f64" else ti.f32
         self.arrays: dict[str, ti.Ndarray] = {}
+        self._views: dict[str, np.ndarray | None] = {}  # host_view of each array (None: not host memory)
+        self._runtime = impl.get_runtime().prog  # the views die with it
         self._signatures: dict = {}
         for name in _MODEL_ARRAYS:
             self.put(name, getattr(model, name))
@@ -190,7 +215,7 @@ class DeviceArrays:
         self.put_viscous_terms(np.zeros((0, 2)))
         self.put("fparams", np.zeros(K.N_FPARAMS))
         self.put("iparams", np.zeros(K.N_IPARAMS, np.int64))
-        self.arrays["diag"] = ti.ndarray(ti.f64, D.DIAG_SIZE)
+        self.put("diag", np.zeros(D.DIAG_SIZE))
         self.iparams = np.zeros(K.N_IPARAMS, np.int32)
         self.iparams[K.I_THREADS] = 1  # until `solver.configure_device` says otherwise
         self.fparams = np.zeros(K.N_FPARAMS)
@@ -213,7 +238,13 @@ class DeviceArrays:
                 dt = ti.i32
             arr = ti.ndarray(dt, value.shape[:-1] if vec else value.shape)
             self.arrays[name] = arr
-        arr.from_numpy(value.astype(np_fp if is_float else np.int32))
+            self._views[name] = host_view(arr)
+        self._check_runtime()
+        view = self._views[name]
+        if view is not None:
+            view[...] = value  # cast to the array's type as NumPy's astype would
+        else:
+            arr.from_numpy(value.astype(np_fp if is_float else np.int32))
 
     def put_viscous_terms(self, coeff: np.ndarray) -> None:
         """Prony coefficients (T, 2) = [a_i, b_i] and a zero viscous history for them."""
@@ -235,8 +266,15 @@ class DeviceArrays:
         self.put("mode_state", np.zeros((len(start) - 1, K.N_MODE_STATE)))
 
     def get(self, name: str) -> np.ndarray:
-        """Download array `name` to numpy as float64 (the `diag` buffer as stored)."""
-        return self.arrays[name].to_numpy().astype(np.float64) if name != "diag" else self.arrays[name].to_numpy()
+        """A float64 copy of array `name` (the `diag` buffer as stored, f64)."""
+        self._check_runtime()
+        view = self._views[name]
+        host = view if view is not None else self.arrays[name].to_numpy()
+        return np.array(host, dtype=np.float64)
+
+    def _check_runtime(self) -> None:
+        if impl.get_runtime().prog is not self._runtime:
+            raise RuntimeError("DeviceArrays used after Taichi was re-initialised: its arrays are gone")
 
     def set_params(self, **kw) -> None:
         """Set named scalars of fparams (F_*) / iparams (I_*) and upload both."""
@@ -246,7 +284,7 @@ class DeviceArrays:
             else:
                 self.iparams[getattr(K, "I_" + key)] = int(value)
         self.put("fparams", self.fparams)
-        self.arrays["iparams"].from_numpy(self.iparams)
+        self.put("iparams", self.iparams)
 
     def call(self, kernel, **extra):
         """Launch `kernel`, passing every argument it names from these arrays."""

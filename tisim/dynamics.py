@@ -131,7 +131,7 @@ class DynamicStepper:
         dev.put("node_inv_mass", free / mass[:, None])
         dev.put("node_v", np.zeros((model.n_nodes, 2)))
         dev.put("node_r_prev", np.zeros((model.n_nodes, 2)))
-        dev.arrays["diag"].from_numpy(np.zeros(D.DIAG_SIZE))
+        dev.put("diag", np.zeros(D.DIAG_SIZE))
         dev.set_params(
             DT=dt,
             DAMPING=K.DAMP_FIXED,

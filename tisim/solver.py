@@ -65,7 +65,7 @@ def check_threads(dev: DeviceArrays, diag: np.ndarray) -> None:
         dev.set_params()  # uploads iparams with its barrier counters at 0
         fresh = diag.copy()
         fresh[D.D_THREADS_LOST] = 0.0
-        dev.arrays["diag"].from_numpy(fresh)
+        dev.put("diag", fresh)
         raise NumericalFailure(
             f"the step kernel's {int(dev.iparams[K.I_THREADS])} threads did not run at once (a barrier "
             "waited in vain); hint: set solver.threads: 1 or solver.parallel: serial, or leave the other cores free"
@@ -237,7 +237,7 @@ class Relaxation:
         dev.put("node_v", np.zeros((self.model.n_nodes, 2)))
         dev.put("node_r_prev", np.zeros((self.model.n_nodes, 2)))
         diag = np.zeros(D.DIAG_SIZE)
-        dev.arrays["diag"].from_numpy(diag)
+        dev.put("diag", diag)
 
     # -- one increment
     def solve(self, context: str) -> IncrementStats:
