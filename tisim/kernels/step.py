@@ -133,15 +133,15 @@ def _barrier(n_thread, iparams: ti.template(), diag: ti.template()):
     D_THREADS_LOST (the host raises) and the barriers are skipped from then on, so that a
     launch whose threads do not all run at once ends instead of hanging. n_thread: iparams[I_THREADS],
     read once per step by the caller (fewer global reads in the IR: kernel compile time)."""
-    if n_thread > 1 and diag[D.D_THREADS_LOST] == 0.0:
+    # `&`, not `and`: Taichi lowers `and` to nested branches, and the barrier is inlined 8 times
+    if (n_thread > 1) & (diag[D.D_THREADS_LOST] == 0.0):
         arrived = ti.atomic_add(iparams[I_BARRIER], 1)
         target = (arrived // n_thread + 1) * n_thread
         spins = 0
-        while ti.atomic_add(iparams[I_BARRIER], 0) < target:
+        while (ti.atomic_add(iparams[I_BARRIER], 0) < target) & (spins <= SPIN_LIMIT):
             spins += 1
-            if spins > SPIN_LIMIT:
-                diag[D.D_THREADS_LOST] = 1.0
-                break
+        if spins > SPIN_LIMIT:
+            diag[D.D_THREADS_LOST] = 1.0
 
 
 @ti.func
@@ -154,7 +154,7 @@ def _leave(t, iparams: ti.template(), diag: ti.template()):
             ti.atomic_add(iparams[I_BARRIER_OUT], 1)
         else:
             spins = 0
-            while ti.atomic_add(iparams[I_BARRIER_OUT], 0) < n_thread - 1 and spins <= SPIN_LIMIT:
+            while (ti.atomic_add(iparams[I_BARRIER_OUT], 0) < n_thread - 1) & (spins <= SPIN_LIMIT):
                 spins += 1
             if spins > SPIN_LIMIT:
                 diag[D.D_THREADS_LOST] = 1.0
