@@ -244,3 +244,18 @@ def test_lane_blocks_hold_each_element_once_by_law_and_give_the_numpy_reference(
     assert scale > 1.0
     np.testing.assert_allclose(r, r_ref, rtol=0, atol=1e-12 * scale)
     np.testing.assert_allclose(dg[D.D_SE], energy, rtol=1e-12)
+
+
+@pytest.mark.parametrize("inverted", [[0], [3], [5], [1, 2], [4, 7]])
+def test_an_inverted_element_is_reported_by_index(inverted):
+    """D_BAD_ELEM names an element with J <= 0: of several in one lane block, the last. A 4 x 2
+    block of 8 elements, two lane blocks of 4: element e is turned inside out by moving its
+    corner 2 (opposite corner 0) past corner 0."""
+    X, quads = block_mesh(4 * H, 2 * H, 4, 2)
+    h = Harness(block_model(X, quads, [MR], H))
+    u = np.zeros_like(X)
+    for e in inverted:
+        a, c = quads[e][0], quads[e][2]
+        u[c] = 1.5 * (X[a] - X[c])
+    _, dg = h.residual(u)
+    assert dg[D.D_BAD_ELEM] == max(inverted) + 1

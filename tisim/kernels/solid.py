@@ -46,8 +46,11 @@ def _splat(x):
 
 @ti.func
 def _lane_elements(b, lane_elem: ti.template()):
-    """The element in each lane of block b (a spare lane's too)."""
-    return [ti.select(lane_elem[b, ln] >= 0, lane_elem[b, ln], -1 - lane_elem[b, ln]) for ln in ti.static(range(LANES))]
+    """The element in each lane of block b (a spare lane's too), and whether the lane is real."""
+    raw = [lane_elem[b, ln] for ln in ti.static(range(LANES))]
+    return [ti.select(raw[ln] >= 0, raw[ln], -1 - raw[ln]) for ln in ti.static(range(LANES))], [
+        raw[ln] >= 0 for ln in ti.static(range(LANES))
+    ]
 
 
 @ti.func
@@ -341,8 +344,7 @@ def solid_forces(
     proportional damping beta in (the dynamic kernel variants)."""
     energy = 0.0  # local sum, written to diag once
     for b in range(block_lo, block_hi):
-        elems = _lane_elements(b, lane_elem)
-        real = [lane_elem[b, ln] >= 0 for ln in ti.static(range(LANES))]
+        elems, real = _lane_elements(b, lane_elem)
         U = _corners(elems, node_u, node_v, elem_nodes, beta, rayleigh)
         f = [[_splat(0.0), _splat(0.0)] for _a in ti.static(range(4))]
         W, min_j, ev = _element_forces(
@@ -364,17 +366,20 @@ def solid_forces(
             visc_coeff,
             viscous,
         )
+        jbar = 1.0 + ev
+        bad = ti.min(min_j, jbar) <= 0.0
+        bad_elem = 0  # the last bad lane's element + 1: lanes hold ascending elements
         for ln in ti.static(range(LANES)):
             # a spare lane computes its block's element again: writing it again changes nothing,
             # and the stores stay free of branches
             e = elems[ln]
-            jbar = 1.0 + ev[ln]
-            elem_J[e] = jbar
-            if ti.min(min_j[ln], jbar) <= 0.0:
-                diag[part + P_BAD_ELEM] = e + 1
+            elem_J[e] = jbar[ln]
+            bad_elem = ti.max(bad_elem, ti.select(bad[ln], e + 1, 0))
             energy += ti.select(real[ln], W[ln], 0.0)
             for a in ti.static(range(4)):
                 slot_force[4 * e + a] = -ti.Vector([f[a][0][ln], f[a][1][ln]])
+        if bad_elem > 0:
+            diag[part + P_BAD_ELEM] = bad_elem
     diag[part + P_SE] += energy
 
 
@@ -406,8 +411,7 @@ def solid_stiffness_bound(
     rel = ti.static(1e-3 if impl.get_runtime().default_fp == ti.f32 else 1e-6)
     ti.loop_config(serialize=True)
     for b in range(n_block):
-        elems = _lane_elements(b, lane_elem)
-        real = [lane_elem[b, ln] >= 0 for ln in ti.static(range(LANES))]
+        elems, real = _lane_elements(b, lane_elem)
         U = _corners(elems, node_u, node_u, elem_nodes, 0.0, False)
         h = rel * ti.sqrt(ti.abs(lane_area0[b]))
         row = ti.Matrix.zero(float, 8, LANES)  # row sums of |K_e|, row 2a + i
