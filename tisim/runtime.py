@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import ast
 from contextlib import contextmanager
 
+import numpy as np
 import taichi as ti
 
 _ARCH = {"cpu": "cpu", "gpu": "gpu", "cuda": "cuda", "vulkan": "vulkan", "metal": "metal"}
@@ -19,6 +21,7 @@ def init_taichi(arch: str = "cpu", precision: str = "f64", threads: int = 2, opt
     Returns the arch actually in use (a GPU request falls back to the CPU)."""
     global _current
     key = (arch, precision, threads, optimize)
+    _build_single_comparisons_directly()
     if _current != key:
         ti.init(
             arch=getattr(ti, _ARCH[arch]),
@@ -46,3 +49,46 @@ def without_ir_optimisation():
         yield
     finally:
         cfg.advanced_optimization = before
+
+
+_COMPARE = {
+    ast.Eq: lambda a, b: a == b,
+    ast.NotEq: lambda a, b: a != b,
+    ast.Lt: lambda a, b: a < b,
+    ast.LtE: lambda a, b: a <= b,
+    ast.Gt: lambda a, b: a > b,
+    ast.GtE: lambda a, b: a >= b,
+}
+
+
+def _build_single_comparisons_directly() -> None:
+    """Taichi 1.7.4's frontend builds every comparison `a < b` in a kernel as `True and (a < b)`
+    (the first link of a chain a < b < c), which it lowers to a branch and a local that only its
+    first CFG pass folds away; the step kernel's IR then has ~170 such branches until then, and
+    its compile takes ~13 % longer (docs/performance.md). This builds a single comparison as
+    the comparison itself, cast to u1 as Taichi does; chains, `in` and comparisons in static
+    scope go to Taichi's own builder. The value is the same (True and x is x): results are
+    bitwise unchanged. Only for the pinned Taichi version, whose builder this mirrors; applied
+    once, by init_taichi."""
+    from taichi.lang.ast import ast_transformer as at
+
+    builder = at.ASTTransformer
+    if ti.__version__ != (1, 7, 4) or getattr(builder.build_Compare, "tisim_direct", False):
+        return
+    taichi_build = builder.build_Compare
+
+    def build_compare(ctx, node):
+        op = _COMPARE.get(type(node.ops[0])) if len(node.ops) == 1 else None
+        if op is None or ctx.is_in_static_scope():
+            return taichi_build(ctx, node)
+        at.build_stmt(ctx, node.left)
+        at.build_stmts(ctx, node.comparators)
+        value = op(node.left.ptr, node.comparators[0].ptr)
+        if not isinstance(value, (bool, np.bool_)):
+            value = ti.lang.ops.cast(value, ti.u1)
+        node.ptr = value
+        return value
+
+    build_compare.tisim_direct = True
+    build_compare.taichi_build = taichi_build
+    builder.build_Compare = staticmethod(build_compare)
