@@ -3,7 +3,10 @@ Taichi's own builder gives, for every operator, scalars and vectors, ints and fl
 and NaN (which fast math compares as it likes, but the same either way), in conditions and
 as values."""
 
+import inspect
+
 import numpy as np
+import pytest
 import taichi as ti
 from taichi.lang.ast import ast_transformer as at
 
@@ -60,3 +63,18 @@ def test_single_comparisons_built_directly_match_taichis_builder():
     for col, expect in enumerate([a < b, a <= b, a > b, a >= b, a == b, a != b]):
         assert np.array_equal(ours[finite, col], expect[finite]), col
     assert np.array_equal(ours[:, 7], (0 < k) & (k <= 4))
+
+
+def _broken(a: ti.types.ndarray()):
+    for i in range(N):
+        a[i] = no_such_name  # noqa: F821  (the compile error under test)
+
+
+def test_compile_errors_still_name_file_line_and_function():
+    """Without Taichi's source quotes (`runtime._short_source_positions`) a kernel's compile
+    error still points at the line."""
+    line = inspect.getsourcelines(_broken)[1] + 2
+    with pytest.raises(ti.TaichiCompilationError) as err:
+        ti.kernel(_broken)(np.zeros(N))
+    assert f'test_runtime.py", line {line}, in _broken' in str(err.value)
+    assert "no_such_name" in str(err.value)

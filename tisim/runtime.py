@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import os
 from contextlib import contextmanager
 
 import numpy as np
@@ -22,6 +23,7 @@ def init_taichi(arch: str = "cpu", precision: str = "f64", threads: int = 2, opt
     global _current
     key = (arch, precision, threads, optimize)
     _build_single_comparisons_directly()
+    _short_source_positions()
     if _current != key:
         ti.init(
             arch=getattr(ti, _ARCH[arch]),
@@ -92,3 +94,26 @@ def _build_single_comparisons_directly() -> None:
     build_compare.tisim_direct = True
     build_compare.taichi_build = taichi_build
     builder.build_Compare = staticmethod(build_compare)
+
+
+def _short_source_positions() -> None:
+    """Taichi 1.7.4's frontend formats, for every AST node it visits, the node's source line
+    with a ^^^ marker under it (textwrap, line by line) and hangs it on the IR as debug info:
+    half of the step kernel's Python AST transform (~1 s of every run, warm or cold: measured
+    1.75 -> 0.77 s) and long strings carried through the C++ passes. This keeps the file, line
+    and function of each node, so Taichi's compile errors still point at the line, without
+    quoting it; TISIM_TAICHI_SOURCE_QUOTES=1 keeps Taichi's quotes. Only for the pinned Taichi
+    version; applied once, by init_taichi."""
+    from taichi.lang.ast import ast_transformer_utils as atu
+
+    context = atu.ASTTransformerContext
+    if ti.__version__ != (1, 7, 4) or os.environ.get("TISIM_TAICHI_SOURCE_QUOTES") == "1":
+        return
+    if getattr(context.get_pos_info, "tisim_short", False):
+        return
+
+    def get_pos_info(self, node):
+        return f'File "{self.file}", line {node.lineno + self.lineno_offset}, in {self.func.func.__name__}:\n'
+
+    get_pos_info.tisim_short = True
+    context.get_pos_info = get_pos_info
