@@ -57,7 +57,7 @@ class Harness:
     def residual(self, u):
         """r = f_ext - f_int (N/m per node) and the diag array at displacement u."""
         self.set_u(u)
-        self.dev.arrays["diag"].from_numpy(np.zeros(D.DIAG_SIZE))  # step counter 0: contact search runs
+        self.dev.put("diag", np.zeros(D.DIAG_SIZE))  # step counter 0: contact search runs
         diag = evaluate(self.dev)
         return self.dev.get("node_r"), diag
 

@@ -162,7 +162,7 @@ def test_box_search_finds_what_a_search_over_every_segment_finds():
     previous = rng.integers(-1, len(model.surf_seg_nodes), size=(len(model.slave_node), 2))
     h.dev.put("slave_candidate", previous)
     h.residual(u)  # its search runs (step counter 0)
-    found = h.dev.arrays["slave_candidate"].to_numpy()
+    found = h.dev.get("slave_candidate").astype(np.int64)
     radius = h.dev.fparams[K.F_SEARCH_R]
     d = _nearest_segments(model, model.node_X + u, previous, radius, h.dev.iparams[K.I_SELF_EXCLUDE])
     n_found = 0

@@ -123,7 +123,7 @@ def test_bone_resonance_matches_quasi_static_tangent(preload_dir):
     st = sh.start(dt)
     diag = sh.dev.get("diag")
     diag[D.D_BONE_V] = -1e-3  # m/s, amplitude ~ 1e-3 / omega ~ 7 um << preload
-    sh.dev.arrays["diag"].from_numpy(diag)
+    sh.dev.put("diag", diag)
     n_chunk = 100
     t, y = [], []
     n_total = int(3.2 / f_expected / dt)
