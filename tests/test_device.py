@@ -68,27 +68,51 @@ def test_device_arrays_give_back_what_was_put(precision):
         np.testing.assert_array_equal(arr.to_numpy().astype(np.float64), expect, err_msg=name)
 
 
-def test_device_arrays_refuse_use_after_taichi_is_reinitialised():
+def test_reinitialising_taichi_releases_live_device_arrays_first():
+    """Taichi 1.7.4 frees an ndarray through the program current when its Python object dies,
+    and destroying a program object after the next ti.init crashes the process. So init_taichi
+    releases the arrays of every live DeviceArrays first: an old one kept past the re-init and
+    dropped under the new program must leave the new one intact, and refuse to be used (in a
+    fresh process: a failure here is a crash). Holding the old program in DeviceArrays
+    (a78deb1) segfaulted CI at the first such drop."""
     script = textwrap.dedent(
         f"""
+        import gc
         import sys
         sys.path.insert(0, {str(__import__("pathlib").Path(__file__).parent)!r})
         import numpy as np
         from conftest import block_model
+        from test_device import _add_index
         from tisim.device import DeviceArrays
         from tisim.mesh.block import block_mesh
         from tisim.runtime import init_taichi
         from tisim.scene import MooneyRivlin
+        X, quads = block_mesh(2e-3, 2e-3, 4, 4)
+        model = block_model(X, quads, [MooneyRivlin(c10=2e3, c01=5e2, bulk_modulus=1e5)], 1e-3)
+        rng = np.random.default_rng(3)
         init_taichi("cpu", "f64", 1)
-        X, quads = block_mesh(2e-3, 2e-3, 2, 2)
-        dev = DeviceArrays(block_model(X, quads, [MooneyRivlin(c10=2e3, c01=5e2, bulk_modulus=1e5)], 1e-3), "f64")
-        init_taichi("cpu", "f32", 1)
-        try:
-            dev.put("node_u", np.zeros((9, 2)))
-        except RuntimeError as e:
-            print("refused:", e)
+        old = DeviceArrays(model, "f64")
+        left = 0
+        for precision, threads in [("f32", 1), ("f64", 2), ("f32", 2), ("f64", 1)]:
+            init_taichi("cpu", precision, threads)
+            try:
+                old.get("node_u")
+            except RuntimeError as e:
+                refused = str(e)
+            left = max(left, len(old.arrays))  # Taichi arrays the old one still holds
+            new = DeviceArrays(model, precision)
+            value = rng.integers(-9, 9, model.n_nodes).astype(float)
+            new.put("node_stiffness", value)
+            old = None
+            gc.collect()  # the old arrays and runtime die under the new program
+            _add_index(new.arrays["node_stiffness"])
+            assert np.array_equal(new.get("node_stiffness"), value + np.arange(model.n_nodes))
+            old = new
+        print("refused:", refused)
+        print("arrays left:", left)
         """
     )
     p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]
     assert "refused: DeviceArrays used after Taichi was re-initialised" in p.stdout
+    assert "arrays left: 0" in p.stdout

@@ -24,6 +24,7 @@ from .kernels import step as K
 from .kernels.contact import N_KINDS, n_boxes_of
 from .kernels.solid import LANES
 from .model import Model
+from .runtime import register_array_owner
 
 # float arrays whose last axis is a small vector in the kernels
 _VECTOR = {
@@ -184,7 +185,10 @@ class DeviceArrays:
         self.ti_fp = ti.f64 if precision == "f64" else ti.f32
         self.arrays: dict[str, ti.Ndarray] = {}
         self._views: dict[str, np.ndarray | None] = {}  # host_view of each array (None: not host memory)
-        self._runtime = impl.get_runtime().prog  # the views die with it
+        self._runtime = impl.get_runtime()  # Taichi's Python runtime, new at each ti.init (not its program:
+        # holding that past a re-init crashes the process when it is destroyed)
+        self._released = False
+        register_array_owner(self)
         self._signatures: dict = {}
         for name in _MODEL_ARRAYS:
             self.put(name, getattr(model, name))
@@ -230,6 +234,7 @@ class DeviceArrays:
             value = np.zeros((1,) + shape[1:], value.dtype)
         fp = ti.f64 if name in _ALWAYS_F64 else self.ti_fp
         np_fp = np.float64 if name in _ALWAYS_F64 else self.np_fp
+        self._check_runtime()
         arr = self.arrays.get(name)
         if arr is None or tuple(arr.shape) != (value.shape[:-1] if vec else value.shape):
             if is_float:
@@ -239,7 +244,6 @@ class DeviceArrays:
             arr = ti.ndarray(dt, value.shape[:-1] if vec else value.shape)
             self.arrays[name] = arr
             self._views[name] = host_view(arr)
-        self._check_runtime()
         view = self._views[name]
         if view is not None:
             view[...] = value  # cast to the array's type as NumPy's astype would
@@ -272,9 +276,16 @@ class DeviceArrays:
         host = view if view is not None else self.arrays[name].to_numpy()
         return np.array(host, dtype=np.float64)
 
+    def release(self) -> None:
+        """Drop the Taichi arrays (init_taichi does before it re-initialises Taichi); any later
+        use raises."""
+        self.arrays.clear()
+        self._views.clear()
+        self._released = True
+
     def _check_runtime(self) -> None:
-        if impl.get_runtime().prog is not self._runtime:
-            raise RuntimeError("DeviceArrays used after Taichi was re-initialised: its arrays are gone")
+        if self._released or impl.get_runtime() is not self._runtime:
+            raise RuntimeError("DeviceArrays used after Taichi was re-initialised: its arrays are released")
 
     def set_params(self, **kw) -> None:
         """Set named scalars of fparams (F_*) / iparams (I_*) and upload both."""
@@ -288,6 +299,7 @@ class DeviceArrays:
 
     def call(self, kernel, **extra):
         """Launch `kernel`, passing every argument it names from these arrays."""
+        self._check_runtime()
         names = self._signatures.get(kernel)
         if names is None:
             names = [p for p in inspect.signature(kernel).parameters]

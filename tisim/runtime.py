@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import ast
+import gc
 import os
+import weakref
 from contextlib import contextmanager
 
 import numpy as np
@@ -11,11 +13,29 @@ import taichi as ti
 
 _ARCH = {"cpu": "cpu", "gpu": "gpu", "cuda": "cuda", "vulkan": "vulkan", "metal": "metal"}
 _current: tuple | None = None
+_array_owners: weakref.WeakSet = weakref.WeakSet()
+
+
+def register_array_owner(owner) -> None:
+    """`owner.release()` drops the Taichi arrays it holds; init_taichi calls it before it
+    re-initialises Taichi. Why: a Taichi 1.7.4 ndarray whose Python object outlives its program
+    is freed through the next one, by a pointer into the freed program, which frees that
+    program's live array if the address was reused, and a program object kept past re-init
+    crashes when it is destroyed (both measured: wrong data in new arrays, 'argument not found'
+    at a launch, a segmentation fault in CI)."""
+    _array_owners.add(owner)
+
+
+def _release_taichi_arrays() -> None:
+    for owner in list(_array_owners):
+        owner.release()
+    gc.collect()  # ndarrays in unreachable cycles die now, under their own program
 
 
 def init_taichi(arch: str = "cpu", precision: str = "f64", threads: int = 2, optimize: bool = True) -> str:
     """Initialise Taichi if the requested settings differ from the running ones.
-    Re-initialising discards all Taichi arrays, so results are kept as numpy.
+    Re-initialising discards all Taichi arrays (registered owners release theirs first, see
+    `register_array_owner`), so results are kept as numpy.
     `optimize` False skips Taichi's own IR optimisations (LLVM still optimises): a cold start
     of the default curve then takes ~11 s instead of ~18 s and its steps run ~10 % slower
     (measured, docs/performance.md); the offline cache keeps both variants apart.
@@ -25,6 +45,7 @@ def init_taichi(arch: str = "cpu", precision: str = "f64", threads: int = 2, opt
     _build_single_comparisons_directly()
     _short_source_positions()
     if _current != key:
+        _release_taichi_arrays()
         ti.init(
             arch=getattr(ti, _ARCH[arch]),
             default_fp=ti.f64 if precision == "f64" else ti.f32,
