@@ -341,6 +341,13 @@ def _run(args) -> int:
         raise SceneError(f"{outdir}: output folder exists and is not empty; use --force to overwrite or -o elsewhere")
     if scene.loading.type == "vibration":
         return _run_vibration(args, scene, outdir)
+    from .plot_process import PlotProcess
+
+    with PlotProcess() as plots:  # imports matplotlib on the other core while the kernels compile
+        return _run_curve(args, scene, outdir, plots)
+
+
+def _run_curve(args, scene, outdir: Path, plots) -> int:
     from .progress import Progress
     from .quasistatic import simulate
 
@@ -356,7 +363,8 @@ def _run(args) -> int:
     bar.say(f"tisim {__version__}: {scene.source} -> {outdir}")
     with bar:
         result = simulate(scene, progress=progress)
-    result.write(outdir)
+    result.write(outdir, plots)
+    plots.close()  # the PNG is written
     if not result.summary["complete"]:
         print(f"interrupted: {result.failure}; partial output in {outdir} (complete: false)", file=sys.stderr)
         return EXIT_INTERRUPTED

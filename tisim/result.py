@@ -102,13 +102,20 @@ class Result(CurveAccess):
             u_touch=self.u_touch,
         )
 
-    def write(self, outdir) -> Path:
+    def write(self, outdir, plots=None) -> Path:
         """Write history.csv, fields.npz, paraview/ (fields.pvd + one .vtu per increment),
-        summary.json (last: its presence marks a complete output) and the force-displacement
-        PNG into `outdir`."""
+        summary.json (its presence marks a complete output) and the force-displacement
+        PNG into `outdir`. With `plots` (a `plot_process.PlotProcess`) the PNG is drawn by that
+        helper, alongside the other files; it is written when the helper is closed."""
         out = Path(outdir)
         out.mkdir(parents=True, exist_ok=True)
         (out / "summary.json").unlink(missing_ok=True)  # a stale summary would mark a half-rewritten folder complete
+        if len(self.displacement):
+            args = ([_curve(self)], out / "force_displacement.png", self.scene.name)
+            if plots is None:
+                draw_curves(*args)
+            else:
+                plots.submit(draw_curves, *args)
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(self.columns)
@@ -121,8 +128,6 @@ class Result(CurveAccess):
 
             write_result(self, out / "paraview")
         atomic_write_text(out / "summary.json", json.dumps(self.summary, indent=2, default=_json_default) + "\n")
-        if len(self.displacement):
-            plot_force_displacement([self], out / "force_displacement.png", title=self.scene.name)
         return out
 
 
@@ -269,18 +274,29 @@ def _summary(run, history: dict, wall_time: float, arch: str) -> dict:
     }
 
 
+def _curve(result, label: str | None = None) -> tuple:
+    """(bone displacement in mm, force in N/m, label) of a result; the label defaults to its initial
+    pressure ratio dp0/p_at."""
+    label = label or f"dp0/p_at = {result.scene.gas.initial_pressure_ratio:g}"
+    return np.asarray(result.displacement) * 1e3, np.asarray(result.force), label
+
+
 def plot_force_displacement(results: list, path, title: str = "", labels: list | None = None) -> None:
     """Plot the force (N/m) against bone displacement (mm) of one or more results into one PNG at `path`;
     curves are labelled by `labels` or else by their initial pressure ratio dp0/p_at."""
+    draw_curves([_curve(r, labels[i] if labels else None) for i, r in enumerate(results)], path, title)
+
+
+def draw_curves(curves: list, path, title: str = "") -> None:
+    """Force-displacement curves [(d in mm, F in N/m, label), ...] into one PNG at `path`."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5.5, 4.0), dpi=120)
-    for i, r in enumerate(results):
-        label = labels[i] if labels else f"dp0/p_at = {r.scene.gas.initial_pressure_ratio:g}"
-        ax.plot(r.displacement * 1e3, r.force, "o-", ms=3, label=label)
+    for d_mm, force, label in curves:
+        ax.plot(d_mm, force, "o-", ms=3, label=label)
     ax.set_xlabel("bone displacement d [mm]")
     ax.set_ylabel("contact force F [N/m]")
     ax.set_title(title)
