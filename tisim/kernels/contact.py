@@ -149,7 +149,7 @@ def _nearest_in_boxes(
     box_lo,
     box_hi,
     radius,
-    own_chain: ti.template(),
+    own_chain,
     node_X: ti.template(),
     node_u: ti.template(),
     surf_seg_nodes: ti.template(),
@@ -163,8 +163,8 @@ def _nearest_in_boxes(
     """The segment of boxes box_lo..box_hi - 1 nearest to slave node n at x (-1 if none within
     radius), the current candidate kept unless another is nearer by the margin. A box beyond
     best_d + 2 margin holds no segment whose distance, less the margin, beats best_d (the factor 2
-    covers the round-off of the closest point). `own_chain` (compile time): leave out the
-    segments of the slave's own membrane within self_exclude segments along it."""
+    covers the round-off of the closest point). `own_chain` true: leave out the segments of the
+    slave's own membrane within self_exclude segments along it."""
     margin = 1e-3 * radius
     best = -1
     best_d = radius
@@ -175,7 +175,7 @@ def _nearest_in_boxes(
                 a = surf_seg_nodes[q, 0]
                 b = surf_seg_nodes[q, 1]
                 ok = True
-                if ti.static(own_chain):
+                if own_chain:
                     if surf_seg_body[q] == body:
                         start = body_chain[body, 0]
                         count = body_chain[body, 1]
@@ -230,17 +230,20 @@ def contact_search(
             x = _x(node_X, node_u, n)
             flags = slave_flags[p]
             body = slave_body[p]
-            for col in ti.static(range(2)):
-                if flags & (FLAG_SKIN if col == 0 else FLAG_MEMBRANE):
+            # the skin (column 0) and the membranes (1) in a runtime loop: one copy of the search in
+            # Taichi's IR (kernel compile time)
+            for col in range(2):
+                skin = col == 0
+                if flags & ti.select(skin, FLAG_SKIN, FLAG_MEMBRANE):
                     slave_candidate[p, col] = _nearest_in_boxes(
                         x,
                         n,
                         body,
                         slave_candidate[p, col],
-                        0 if col == 0 else n_skin_box,
-                        n_skin_box if col == 0 else n_box,
+                        ti.select(skin, 0, n_skin_box),
+                        ti.select(skin, n_skin_box, n_box),
                         radius,
-                        col == 1,
+                        not skin,
                         node_X,
                         node_u,
                         surf_seg_nodes,
