@@ -41,6 +41,19 @@ def test_a_figure_the_helper_fails_is_drawn_by_the_main_process(tmp_path, monkey
     assert "figure helper failed (RuntimeError: refused in the helper)" in capsys.readouterr().err
 
 
+def test_without_a_helper_or_with_a_job_it_cannot_take_the_main_process_draws(tmp_path, monkeypatch, capsys):
+    with PlotProcess() as plots:  # a job that cannot be pickled: a lambda
+        plots.submit(draw_curves, CURVES, tmp_path / "a.png", "title", **{})
+        plots.submit(draw_curves, [(c[0], c[1], c[2]) for c in CURVES], tmp_path / "b.png", title=lambda: 0)
+    assert "draw_curves could not be sent" in capsys.readouterr().err
+    assert (tmp_path / "a.png").exists() and (tmp_path / "b.png").exists()
+    monkeypatch.setattr("sys.executable", str(tmp_path / "no-python"))
+    with PlotProcess() as plots:
+        plots.submit(draw_curves, CURVES, tmp_path / "c.png", "title")
+    assert "it did not start" in capsys.readouterr().err
+    assert (tmp_path / "c.png").read_bytes() == (tmp_path / "a.png").read_bytes()
+
+
 def test_an_error_in_the_main_process_stops_the_helper_without_drawing(tmp_path):
     t0 = time.perf_counter()
     with pytest.raises(ZeroDivisionError):
