@@ -16,9 +16,9 @@ then meaningless. Only functions whose result the caller does not use can be emp
 
 `--ir` counts the step kernel's IR instead of timing it: statements, global pointer
 statements, branches and loops after each of Taichi's passes that changed them, and which
-functions the final IR's statements come from. The counts do not drift with the machine, as
-times here do, and Taichi's CFG passes cost about (CFG nodes + loads) x (global pointers)
-(docs/performance.md): a deterministic proxy for the compile time of a change.
+functions the final IR's statements and global pointers come from. The counts do not drift
+with the machine, as times here do, and Taichi's CFG passes cost about (CFG nodes + loads) x
+(global pointers) (docs/performance.md): a deterministic proxy for the compile time of a change.
 """
 
 from __future__ import annotations
@@ -67,19 +67,22 @@ _WHERE = re.compile(r'\s*File ".*", line \d+, in (\w+):')
 
 
 def _ir_counts(lines) -> tuple[collections.Counter, collections.Counter]:
-    """Statement counts of one printed kernel IR, and statements per Taichi function (from the
-    source location Taichi prints under each statement)."""
-    total, per_func, pending = collections.Counter(), collections.Counter(), False
+    """Statement counts of one printed kernel IR, and statements and global pointers per Taichi
+    function (keys (name, "statements") and (name, "pointers"), from the source location Taichi
+    prints under each statement)."""
+    total, per_func, pending = collections.Counter(), collections.Counter(), None
     for line in lines:
         if _STMT.match(line):
+            pointer = "external_ptr" in line or "global ptr" in line
             total["statements"] += 1
-            total["global pointers"] += "external_ptr" in line or "global ptr" in line
+            total["global pointers"] += pointer
             total["branches and loops"] += bool(_CONTROL.match(line))
             total["loads"] += " load " in line
-            pending = True
-        elif pending and (m := _WHERE.match(line)):
-            per_func[m.group(1)] += 1
-            pending = False
+            pending = pointer
+        elif pending is not None and (m := _WHERE.match(line)):
+            per_func[m.group(1), "statements"] += 1
+            per_func[m.group(1), "pointers"] += pending
+            pending = None
     return total, per_func
 
 
@@ -109,9 +112,10 @@ def ir_report(stub: list[str]) -> int:
     print("  " + " | ".join(keys))
     for _, total in seen:
         print("  " + " | ".join(f"{total[k]:>{len(k)}d}" for k in keys))
-    print("final IR, statements by function (top 20):")
-    for name, n in final_funcs.most_common(20):
-        print(f"  {n:6d}  {name}")
+    print("final IR, statements and global pointers by function (top 20 by statements):")
+    names = sorted({n for n, _ in final_funcs}, key=lambda n: -final_funcs[n, "statements"])
+    for name in names[:20]:
+        print(f"  {final_funcs[name, 'statements']:6d} {final_funcs[name, 'pointers']:5d}  {name}")
     return 0
 
 
