@@ -16,7 +16,8 @@ Sections (every figure is the median of --repeat runs, with min and max):
              the elements), f64 and f32, 1 and 2 threads (many steps in one kernel call,
              the kernel's threads meeting at barriers), with the kernel threads the solver
              picks and, with 2 threads, the other count forced. Each configuration runs in
-             its own process (the thread count is fixed at ti.init).
+             its own process (the thread count is fixed at ti.init). Each timed run is
+             ~0.3 s of steps, after one untimed run of the same length.
   numpy      the same step as vectorised NumPy (tools/numpy_step.py) at the default mesh in
              a contact state (1 mm pressed), checked to give the kernel's residual, and the
              speed ratio.
@@ -105,7 +106,7 @@ def _time_steps(dev, kernel_threads: int, n: int, repeat: int) -> list[float]:
         K.launch_advance(dev, k)
         ti.sync()
 
-    run(3)
+    run(n)  # a first run of the same length: the first steps after set-up touch new memory
     out = []
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -125,7 +126,7 @@ def worker_step(precision: str, threads: int, repeat: int) -> dict:
         relax.update_masses()
         counts = [relax.threads] + ([3 - relax.threads] if threads == 2 else [])
         for kernel_threads in counts:
-            n = max(20, int(2e7 / (model.n_elems * 200)))  # ~0.2-1 s per run
+            n = max(20, int(3e6 / model.n_elems))  # ~0.3 s per run at 100 ns per element-step
             t = _time_steps(dev, kernel_threads, n, repeat)
             rows.append(
                 {
