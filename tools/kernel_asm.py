@@ -116,6 +116,8 @@ def loops(asm: str) -> list[tuple[str, int, collections.Counter]]:
             name, innermost, chain = label.group(1), None, []
             continue
         stripped = line.strip()
+        if re.match(r"^# %bb\.\d+:", line):  # a block without a label: its loop comment on the line
+            innermost, chain = None, []
         if stripped.startswith("#"):
             if m := re.search(r"Parent Loop (\S+) Depth=(\d+)", stripped):
                 chain.append(m.group(1))
