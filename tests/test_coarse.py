@@ -48,8 +48,8 @@ def test_hats_are_a_partition_of_unity_on_the_free_fingertip_dofs():
 def test_the_step_kernels_mode_tables_hold_the_same_phi_node_major_and_by_group():
     """`device.node_mode_tables`, what the step kernel reads: node-major (u += Phi dq, a gather per
     node, parallel without atomics) with each dof's modes ascending, so that it adds them in the
-    order a scatter mode by mode would (bit for bit); by mode group (Phi^T r): every moved dof
-    in exactly one group, ascending there, and the group's modes those of its dofs. A dof in
+    order a scatter mode by mode would; by mode group (Phi^T r): every moved dof in exactly one
+    group, ascending there, the group's modes those of its dofs, and each dof's group. A dof in
     more than NODE_MODES modes is refused."""
     m = build_model(load_scene(SCENES / "single_bubble.yaml"))
     modes = hat_modes(m, 4e-3)
@@ -78,6 +78,14 @@ def test_the_step_kernels_mode_tables_hold_the_same_phi_node_major_and_by_group(
             phi_by_group[dofs, group[g, 1 + s]] += node_weight[dofs, s]
     np.testing.assert_array_equal(phi_by_group, phi)
     assert len(group) - 1 < 4 * modes.n_modes  # a few groups: the kernel's group loop is serial
+    # each dof's group, through which the node update reads its modes' steps: the group that
+    # lists the dof, -1 for a dof no mode moves; an unused slot has weight 0 (it adds 0)
+    dof_group = t["node_mode_group"]
+    expected = -np.ones(2 * m.n_nodes, np.int64)
+    for g in range(len(group) - 1):
+        expected[group_dof[group[g, 0] : group[g + 1, 0]]] = g
+    np.testing.assert_array_equal(dof_group, expected)
+    assert np.all(node_weight[~used] == 0.0)
     with pytest.raises(ValueError, match=f"node 0 component 1 is in more than {width} modes"):
         node_mode_tables(1, np.arange(width + 2), np.ones(width + 1, int), np.ones(width + 1))
 

@@ -137,13 +137,15 @@ def lane_layout(model: Model) -> dict:
 
 def node_mode_tables(n_nodes: int, start: np.ndarray, dof: np.ndarray, weight: np.ndarray) -> dict:
     """The coarse modes' CSR entries (mode j moves dof[k] by weight[k], k in [start[j], start[j + 1]))
-    as the step kernel reads them. Node-major, for u += Phi dq: node_mode[(2 i + c) NODE_MODES + s]
+    as the step kernel reads them. Node-major: node_mode[(2 i + c) NODE_MODES + s]
     the s-th mode (ascending) that moves component c of node i (-1 past the last) and
     node_mode_weight its weight. By mode group, for Phi^T r: the dofs moved by the same modes
     (a grid cell's four hats, per component), mode_group_dof[k] for k from mode_group[g, 0] to
     mode_group[g + 1, 0], ascending, and mode_group[g, 1:] their modes (the node-major order,
-    -1 where unused; a last row closes the ranges). At most NODE_MODES modes per dof (one level
-    of hats)."""
+    -1 where unused; a last row closes the ranges); node_mode_group[2 i + c] the group of that
+    dof (-1: no mode moves it), through which the node update finds the modes' steps
+    (node_mode, host only, lists them per dof). At most NODE_MODES modes per dof (one level of
+    hats)."""
     width = K.NODE_MODES
     dof, weight = np.asarray(dof, np.int64), np.asarray(weight, float)
     mode = np.repeat(np.arange(len(start) - 1), np.diff(start))
@@ -167,8 +169,11 @@ def node_mode_tables(n_nodes: int, start: np.ndarray, dof: np.ndarray, weight: n
     table = -np.ones((len(group_modes) + 1, 1 + width), np.int64)
     table[:, 0] = group_start
     table[:-1, 1:] = group_modes
+    dof_group = -np.ones(2 * n_nodes, np.int64)
+    dof_group[moved] = group_of
     return {
         "node_mode": node_mode,
+        "node_mode_group": dof_group,
         "node_mode_weight": node_weight,
         "mode_group": table,
         "mode_group_dof": group_dof,
@@ -264,9 +269,11 @@ class DeviceArrays:
         solver switches them on with the MODES parameter."""
         tables = node_mode_tables(self.model.n_nodes, start, dof, weight)
         for name, value in tables.items():
-            self.put(name, value)
-        # per group, its dofs' sums into the Phi^T r and contact rows of its modes (kernels.step)
-        self.put("mode_group_sum", np.zeros((len(tables["mode_group"]) - 1, 2 * K.NODE_MODES)))
+            if name != "node_mode":  # the kernels read a dof's modes through its group
+                self.put(name, value)
+        # per group: its dofs' sums into the Phi^T r and contact rows of its modes, and its modes'
+        # latest coordinate change (kernels.step, GROUP_*)
+        self.put("mode_group_state", np.zeros((len(tables["mode_group"]) - 1, K.N_GROUP_STATE)))
         self.put("mode_state", np.zeros((len(start) - 1, K.N_MODE_STATE)))
 
     def get(self, name: str) -> np.ndarray:

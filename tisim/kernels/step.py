@@ -104,6 +104,11 @@ N_MODE_STATE = 7
 # of two, so that the kernels take the entry apart with shifts
 NODE_MODES_LOG2 = 2
 NODE_MODES = 1 << NODE_MODES_LOG2
+# mode_group_state columns, NODE_MODES each (slot s: the group's s-th mode, `device.node_mode_tables`):
+# the group's dofs' shares of Phi^T r and of the contact rows (`_mode_group_states`), and the
+# modes' coordinate change MODE_DU of the latest step (0 in an unused slot) for the node update
+GROUP_G, GROUP_C, GROUP_DU = 0, NODE_MODES, 2 * NODE_MODES
+N_GROUP_STATE = 3 * NODE_MODES
 
 
 @ti.func
@@ -215,19 +220,19 @@ def _n_mode_groups(n_mode, mode_group: ti.template()):
 
 
 @ti.func
-def _mode_group_sums(
+def _mode_group_states(
     grp_lo,
     grp_hi,
     mode_group: ti.template(),
     mode_group_dof: ti.template(),
-    mode_group_sum: ti.template(),
+    mode_group_state: ti.template(),
     node_mode_weight: ti.template(),
     node_r: ti.template(),
     node_contact_k: ti.template(),
 ):
     """Mode groups grp_lo..grp_hi - 1 (`device.node_mode_tables`): each group's dofs summed into
-    the shares of its four modes in Phi^T r (mode_group_sum[grp, s]) and in the contact rows
-    (mode_group_sum[grp, NODE_MODES + s]). Each dof is read once and feeds its group's modes in
+    the shares of its four modes in Phi^T r (mode_group_state[grp, GROUP_G + s]) and in the contact
+    rows (mode_group_state[grp, GROUP_C + s]). Each dof is read once and feeds its group's modes in
     registers; a mode-major pass read every dof once per mode, jumping between the nodes of each
     hat (18 against ~3 ns per element-step at 32k elements)."""
     for grp in range(grp_lo, grp_hi):
@@ -242,19 +247,19 @@ def _mode_group_sums(
                 g[s] += w * r
                 c[s] += ti.abs(w) * ck
         for s in ti.static(range(NODE_MODES)):
-            mode_group_sum[grp, s] = g[s]
-            mode_group_sum[grp, NODE_MODES + s] = c[s]
+            mode_group_state[grp, GROUP_G + s] = g[s]
+            mode_group_state[grp, GROUP_C + s] = c[s]
 
 
 @ti.func
 def _mode_residuals(
     n_mode,
     mode_group: ti.template(),
-    mode_group_sum: ti.template(),
+    mode_group_state: ti.template(),
     mode_state: ti.template(),
     contact_mass,
 ):
-    """Thread 0, after `_mode_group_sums`: each coarse mode's residual Phi_j . r into MODE_G, the
+    """Thread 0, after `_mode_group_states`: each coarse mode's residual Phi_j . r into MODE_G, the
     groups added in order (the same sums with any thread count), and its mass grown, as the fine
     masses are, to its share of the contact stiffness: the Gershgorin row of Phi_j^T K_c [I Phi]
     is at most sum_i |Phi_ij| c_i (MODE_C), with c_i the contact rows of node i in the augmented
@@ -266,8 +271,8 @@ def _mode_residuals(
         for s in ti.static(range(NODE_MODES)):
             m = mode_group[grp, 1 + s]
             if m >= 0:
-                mode_state[m][MODE_G] += mode_group_sum[grp, s]
-                mode_state[m][MODE_C] += mode_group_sum[grp, NODE_MODES + s]
+                mode_state[m][MODE_G] += mode_group_state[grp, GROUP_G + s]
+                mode_state[m][MODE_C] += mode_group_state[grp, GROUP_C + s]
     for j in range(n_mode):
         st = mode_state[j]
         need = contact_mass * st[MODE_C]
@@ -335,6 +340,7 @@ def _damping_and_modes(
     start,
     mode_group: ti.template(),
     mode_group_dof: ti.template(),
+    mode_group_state: ti.template(),
     mode_state: ti.template(),
     fparams: ti.template(),
     iparams: ti.template(),
@@ -343,7 +349,8 @@ def _damping_and_modes(
 ):
     """Thread 0: the damping coefficient (into D_DAMP), the rigid bone's velocity (D_BONE_V,
     dynamics) and the coarse modes' update (relaxation; their kinetic sums into thread 0's
-    partials), from the partial sums of every thread."""
+    partials, their coordinate changes by group into mode_group_state[:, GROUP_DU:]), from the
+    partial sums of every thread."""
     n_thread = iparams[I_THREADS]
     n_mode = iparams[I_MODES]
     dt = fparams[F_DT]
@@ -425,6 +432,11 @@ def _damping_and_modes(
                     st[MODE_R] = g
                     st[MODE_DU] = dt * q
             mode_state[j] = st
+        for grp in range(_n_mode_groups(n_mode, mode_group)):
+            for s in ti.static(range(NODE_MODES)):
+                m = mode_group[grp, 1 + s]
+                du = ti.select(m >= 0, mode_state[ti.max(m, 0)][MODE_DU], 0.0)
+                mode_group_state[grp, GROUP_DU + s] = du
     diag[D.DIAG_HEAD + D.P_KE] += ke
     diag[D.DIAG_HEAD + D.P_KE_MID] += ke_mid
 
@@ -443,8 +455,8 @@ def _update_nodes(
     node_contact_k: ti.template(),
     node_contact_mass: ti.template(),
     node_group: ti.template(),
-    mode_state: ti.template(),
-    node_mode: ti.template(),
+    node_mode_group: ti.template(),
+    mode_group_state: ti.template(),
     node_mode_weight: ti.template(),
     plate_motion: ti.template(),
     fparams: ti.template(),
@@ -505,15 +517,15 @@ def _update_nodes(
         u = node_u[i] + dt * v
         if ti.static(not dynamic):
             if n_mode > 0:
-                # u += Phi dq as a gather over the node's modes (at most NODE_MODES per component,
-                # ascending: the sums a scatter mode by mode would form, without atomics); a runtime
-                # loop over them, one copy in Taichi's IR per component (kernel compile time)
+                # u += Phi dq as a gather over the dof's modes, its group's (ascending: the sums a
+                # scatter mode by mode would form, without atomics; an unused slot adds 0); a
+                # runtime loop over them, one copy in Taichi's IR per component (compile time)
                 for k in ti.static(range(2)):
-                    for s in range(NODE_MODES):
-                        slot = (2 * i + k) * NODE_MODES + s
-                        m = node_mode[slot]
-                        if m >= 0:
-                            u[k] += mode_state[m][MODE_DU] * node_mode_weight[slot]
+                    grp_k = node_mode_group[2 * i + k]
+                    if grp_k >= 0:
+                        for s in range(NODE_MODES):
+                            du = mode_group_state[grp_k, GROUP_DU + s]
+                            u[k] += du * node_mode_weight[(2 * i + k) * NODE_MODES + s]
         # one test of the sum: a non-finite term makes it inf or NaN (finite terms do not overflow)
         if not _nonfinite(u[0] + u[1] + ti.cast(r[0], ti.f64) + ti.cast(r[1], ti.f64)):
             node_v[i] = v
@@ -578,9 +590,9 @@ def _step(
     node_contact_mass: ti.template(),
     mode_group: ti.template(),
     mode_group_dof: ti.template(),
-    mode_group_sum: ti.template(),
+    mode_group_state: ti.template(),
     mode_state: ti.template(),
-    node_mode: ti.template(),
+    node_mode_group: ti.template(),
     node_mode_weight: ti.template(),
     surf_seg_nodes: ti.template(),
     surf_seg_body: ti.template(),
@@ -750,8 +762,8 @@ def _step(
     if move:
         if ti.static(not dynamic):
             grp_lo, grp_hi = _span(_n_mode_groups(iparams[I_MODES], mode_group), t, n_thread)
-            _mode_group_sums(
-                grp_lo, grp_hi, mode_group, mode_group_dof, mode_group_sum, node_mode_weight, node_r, node_contact_k
+            _mode_group_states(
+                grp_lo, grp_hi, mode_group, mode_group_dof, mode_group_state, node_mode_weight, node_r, node_contact_k
             )
         _node_sums(
             node_lo,
@@ -770,8 +782,10 @@ def _step(
         _barrier(n_thread, iparams, diag)
         if t == 0:
             if ti.static(not dynamic):
-                _mode_residuals(iparams[I_MODES], mode_group, mode_group_sum, mode_state, fparams[F_CONTACT_MASS])
-            _damping_and_modes(start, mode_group, mode_group_dof, mode_state, fparams, iparams, diag, dynamic)
+                _mode_residuals(iparams[I_MODES], mode_group, mode_group_state, mode_state, fparams[F_CONTACT_MASS])
+            _damping_and_modes(
+                start, mode_group, mode_group_dof, mode_group_state, mode_state, fparams, iparams, diag, dynamic
+            )
         _barrier(n_thread, iparams, diag)
         _update_nodes(
             node_lo,
@@ -786,8 +800,8 @@ def _step(
             node_contact_k,
             node_contact_mass,
             node_group,
-            mode_state,
-            node_mode,
+            node_mode_group,
+            mode_group_state,
             node_mode_weight,
             plate_motion,
             fparams,
@@ -852,9 +866,9 @@ def advance(
     node_contact_mass: nd,
     mode_group: nd,
     mode_group_dof: nd,
-    mode_group_sum: nd,
+    mode_group_state: nd,
     mode_state: nd,
-    node_mode: nd,
+    node_mode_group: nd,
     node_mode_weight: nd,
     surf_seg_nodes: nd,
     surf_seg_body: nd,
@@ -932,9 +946,9 @@ def advance(
                         node_contact_mass,
                         mode_group,
                         mode_group_dof,
-                        mode_group_sum,
+                        mode_group_state,
                         mode_state,
-                        node_mode,
+                        node_mode_group,
                         node_mode_weight,
                         surf_seg_nodes,
                         surf_seg_body,
