@@ -85,7 +85,7 @@ def ir_counts(text: str) -> dict[str, int]:
 
 def _kind(line: str) -> str:
     op = line.split()[0]
-    if op.startswith("v") and "(%rsp)" in line and op.startswith(("vmov", "vbroadcast")):
+    if op.startswith(("vmov", "vbroadcast")) and "(%rsp)" in line:
         return "spill (stack)"
     if op.startswith(FMA):
         return "fp fma"

@@ -105,7 +105,7 @@ N_MODE_STATE = 7
 NODE_MODES_LOG2 = 2
 NODE_MODES = 1 << NODE_MODES_LOG2
 # mode_group_state columns, NODE_MODES each (slot s: the group's s-th mode, `device.node_mode_tables`):
-# the group's dofs' shares of Phi^T r and of the contact rows (`_mode_group_states`), and the
+# the group's dofs' shares of Phi^T r and of the contact rows (`_mode_group_sums`), and the
 # modes' coordinate change MODE_DU of the latest step (0 in an unused slot) for the node update
 GROUP_G, GROUP_C, GROUP_DU = 0, NODE_MODES, 2 * NODE_MODES
 N_GROUP_STATE = 3 * NODE_MODES
@@ -220,7 +220,7 @@ def _n_mode_groups(n_mode, mode_group: ti.template()):
 
 
 @ti.func
-def _mode_group_states(
+def _mode_group_sums(
     grp_lo,
     grp_hi,
     mode_group: ti.template(),
@@ -259,7 +259,7 @@ def _mode_residuals(
     mode_state: ti.template(),
     contact_mass,
 ):
-    """Thread 0, after `_mode_group_states`: each coarse mode's residual Phi_j . r into MODE_G, the
+    """Thread 0, after `_mode_group_sums`: each coarse mode's residual Phi_j . r into MODE_G, the
     groups added in order (the same sums with any thread count), and its mass grown, as the fine
     masses are, to its share of the contact stiffness: the Gershgorin row of Phi_j^T K_c [I Phi]
     is at most sum_i |Phi_ij| c_i (MODE_C), with c_i the contact rows of node i in the augmented
@@ -762,7 +762,7 @@ def _step(
     if move:
         if ti.static(not dynamic):
             grp_lo, grp_hi = _span(_n_mode_groups(iparams[I_MODES], mode_group), t, n_thread)
-            _mode_group_states(
+            _mode_group_sums(
                 grp_lo, grp_hi, mode_group, mode_group_dof, mode_group_state, node_mode_weight, node_r, node_contact_k
             )
         _node_sums(
