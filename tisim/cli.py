@@ -1,4 +1,4 @@
-"""Command line: `tisim run | sweep | optimize | reproduce | validate | schema` (see `tisim --help`).
+"""Command line: `tisim run | sweep | optimize | calibrate | reproduce | validate | schema` (see `tisim --help`).
 
 Exit codes: 0 converged, 1 internal error (one line; the traceback with --debug),
 2 bad input (one line naming file, key and expectation; nothing written),
@@ -28,6 +28,7 @@ EPILOG = """examples:
   tisim sweep scenes/single_bubble.yaml --param gas.initial_pressure_ratio=0,0.3,0.7 --scheduler tcp://head:8786
   tisim optimize scenes/single_bubble.yaml --param gas.initial_pressure_ratio --range 0,0.8
   tisim reproduce --quick
+  tisim calibrate scenes/calibration/study.yaml -j 2
   tisim validate scenes/*.yaml
   tisim schema > docs/scene.schema.json
 
@@ -107,6 +108,22 @@ def _parser() -> argparse.ArgumentParser:
     )
     _common(op)
 
+    ca = sub.add_parser(
+        "calibrate", help="fit scene keys to targets over real runs (Optuna); writes calibrate.json and best scenes"
+    )
+    ca.add_argument("spec", help="calibration spec YAML (see tisim.studyspec)")
+    ca.add_argument("-o", "--outdir", default=None, help="output folder (default: out/<spec name>_calibrate)")
+    ca.add_argument("-j", "--jobs", type=int, default=None, help="parallel processes (default: the number of cores)")
+    ca.add_argument(
+        "--scheduler", default=None, metavar="ADDRESS", help="run the trials' cases on a Dask distributed cluster"
+    )
+    ca.add_argument("--trials", type=int, default=None, help="trials per study (default: the spec's `trials`)")
+    ca.add_argument("--no-confirm", action="store_true", help="skip the rerun of the best point at confirm_overrides")
+    ca.add_argument("-q", "--quiet", action="store_true", help="print only the final lines")
+    ca.add_argument("-v", "--verbose", action="store_true", help=VERBOSE_HELP)
+    ca.add_argument("--force", action="store_true", help="continue a folder that holds another spec's calibration")
+    _debug(ca)
+
     rp = sub.add_parser(
         "reproduce", help="reproduce the study: curves, minimum-stiffness pressures, figures, report.md"
     )
@@ -179,6 +196,7 @@ def main(argv: list[str] | None = None) -> int:
             "sweep": _sweep,
             "optimize": _optimize,
             "reproduce": _reproduce,
+            "calibrate": _calibrate,
             "validate": _validate,
             "schema": _schema,
         }
@@ -281,6 +299,38 @@ def _optimize(args) -> int:
             file=sys.stderr,
         )
     return EXIT_OK if res.converged and not res.failed else EXIT_NUMERICAL
+
+
+def _calibrate(args) -> int:
+    from .calibrate import calibrate
+    from .scene import SceneError
+
+    if args.trials is not None and args.trials < 1:
+        raise SceneError(f"--trials: {args.trials}: expected a whole number >= 1")
+    out = _default_out(args, args.spec, "calibrate")
+    try:
+        res = calibrate(
+            args.spec, out, jobs=args.jobs, scheduler=args.scheduler, trials=args.trials, progress=_say(args),
+            force=args.force, confirm=not args.no_confirm,
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        print(f"interrupted: finished trials are kept in {out}; rerun the same command to continue")
+        raise
+    failed = sum(r["state"] != "COMPLETE" for r in res.trials)
+    if res.best is None:
+        print(f"error: calibrate: no trial completed ({failed} failed); see {out / 'calibrate.json'}", file=sys.stderr)
+        return EXIT_NUMERICAL
+    b = res.best
+    qs = ", ".join(f"{q} = {v:.4g}" for q, v in b["quantities"].items())
+    vals = ", ".join(f"{k} = {v:.5g}" if isinstance(v, float) else f"{k} = {v}" for k, v in b["values"].items())
+    print(
+        f"calibrate: {len(res.trials)} trials ({failed} failed), {res.wall_s:.0f} s; best trial {b['number']} "
+        f"(objective {b['objective']:.4g}): {vals}; {qs} -> {out / 'calibrate.json'}, {out / 'best'}"
+    )
+    if res.confirm is not None:
+        cq = ", ".join(f"{q} = {v:.4g}" for q, v in res.confirm["quantities"].items())
+        print(f"confirmed with {' '.join(res.confirm['overrides'])}: {cq}, objective {res.confirm['objective']:.4g}")
+    return EXIT_OK
 
 
 def _reproduce(args) -> int:

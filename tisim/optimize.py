@@ -172,12 +172,14 @@ def minimize_stiffness(
     force: bool = False,
     increments: int | None = None,
     workers=None,
+    scheduler: str | None = None,
 ) -> OptimizeResult:
     """Bracketing search (module docstring). The first round runs `initial` (default:
     `points` equally spaced values over [lo, hi]); `known` are (value, CaseResult) pairs
     already run with the same scene and overrides, which replace that round. Each
-    run's folder is written under `outdir/cases`. The runs go to `workers` (a
-    `sweep.Workers` pool), else to one pool of `jobs` processes kept for the whole search.
+    run's folder is written under `outdir/cases`. The runs go to `scheduler` (a Dask
+    scheduler address, see `sweep.run_cases`), else to `workers` (a `sweep.Workers` pool),
+    else to one pool of `jobs` processes kept for the whole search.
 
     `increments`: loading increments of the search's own runs (default: the scene's). The
     secant stiffness needs only the state at d_max, which for frictionless contact and
@@ -202,10 +204,10 @@ def minimize_stiffness(
     with nullcontext(workers) if workers is not None else Workers(jobs) as pool:  # one pool for every round
         if not res.evaluations:
             first = list(np.linspace(lo, hi, max(points, 3))) if initial is None else list(initial)
-            _evaluate(res, first, scene, overrides, outdir, jobs, 0, progress, force, pool)
+            _evaluate(res, first, scene, overrides, outdir, jobs, 0, progress, force, pool, scheduler)
         while not _settled(res) and res.rounds < MAX_ROUNDS:
             xs = _next_points(res)
-            if not _evaluate(res, xs, scene, overrides, outdir, jobs, res.rounds + 1, progress, force, pool):
+            if not _evaluate(res, xs, scene, overrides, outdir, jobs, res.rounds + 1, progress, force, pool, scheduler):
                 break  # every next point already ran (and failed): the search cannot narrow further
             res.rounds += 1
     write_outputs(res, outdir)
@@ -244,7 +246,7 @@ def _next_points(res: OptimizeResult) -> list[float]:
     return [(a + b) / 2, (b + c) / 2]
 
 
-def _evaluate(res, xs, scene, overrides, outdir, jobs, rnd, progress, force=False, workers=None) -> int:
+def _evaluate(res, xs, scene, overrides, outdir, jobs, rnd, progress, force=False, workers=None, scheduler=None) -> int:
     """Run the values not yet run; returns how many were new."""
     seen = {round(e.x, 12) for e in res.evaluations}
     xs = [float(x) for x in xs if round(float(x), 12) not in seen]
@@ -258,7 +260,9 @@ def _evaluate(res, xs, scene, overrides, outdir, jobs, rnd, progress, force=Fals
         )
         for i, x in enumerate(xs)
     ]
-    for x, c in zip(xs, run_cases(cases, outdir / "cases", jobs, progress, force=force, workers=workers)):
+    for x, c in zip(
+        xs, run_cases(cases, outdir / "cases", jobs, progress, scheduler=scheduler, force=force, workers=workers)
+    ):
         res.evaluations.append(Evaluation(x, case_stiffness(c, res.kind, res.at_force), c, rnd))
     res.evaluations.sort(key=lambda e: e.x)
     return len(xs)
