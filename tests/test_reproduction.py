@@ -19,17 +19,24 @@ import os
 import numpy as np
 import pytest
 
-from tisim.reproduce import SETUPS, reproduce
+from tisim.reproduce import SETUPS, reproduce, reproduce_all
 from tisim.result import load_fields
 
 from conftest import ROOT
 
 
 @pytest.fixture(scope="module")
-def quick(tmp_path_factory):
+def both(tmp_path_factory):
+    """`tisim reproduce --quick`: the literature-default and the study-calibrated scene sets."""
     out = tmp_path_factory.mktemp("reproduce_quick")
-    data = reproduce(out, quick=True, jobs=2, scene_dir=ROOT / "scenes")
-    return out, data
+    return out, reproduce_all(out, quick=True, jobs=2, scene_dir=ROOT / "scenes")
+
+
+@pytest.fixture(scope="module")
+def quick(both):
+    """The literature-default scene set (single_bubble.yaml, double_bubble.yaml)."""
+    out, data = both
+    return out / "literature", data["scene_sets"]["literature"]
 
 
 def claim(data, cid):
@@ -65,6 +72,31 @@ def test_reproduce_writes_every_figure_the_report_and_all_numbers(quick):
     assert all(c["converged"] for s in data["setups"].values() for c in s["curves"])
     assert [c["initial_pressure_ratio"] for c in data["setups"]["single"]["curves"]] == list(SETUPS[0].pressures)
     assert [c["initial_pressure_ratio"] for c in data["setups"]["double"]["curves"]] == list(SETUPS[1].pressures)
+
+
+def test_both_scene_sets_in_one_claims_table_with_calibrated_rows_marked(both):
+    """One column per scene set; the rows each set was fitted to are marked calibrated and left
+    out of its prediction counts, which add up to the other rows."""
+    out, data = both
+    assert set(data["scene_sets"]) == {"literature", "calibrated"}
+    report = (out / "report.md").read_text()
+    assert "| claim | study | literature default | study-calibrated |" in report
+    lit, cal = (data["scene_sets"][n]["claims"] for n in ("literature", "calibrated"))
+    assert [c["id"] for c in lit] == [c["id"] for c in cal]
+    marked = {
+        n: {c["id"] for c in d["claims"] if "(calibrated)" in c["verdict"]} for n, d in data["scene_sets"].items()
+    }
+    assert marked == {
+        "literature": {"force_single_0.3"},
+        "calibrated": {"force_single_0.3", "min_pressure_single", "min_pressure_double"},
+    }
+    for n, k in data["prediction_counts"].items():
+        rows = data["scene_sets"][n]["claims"]
+        assert k["predictions"] == len(rows) - len(marked[n]) == k["agree"] + k["partly"] + k["disagree"]
+        assert f"{k['agree']} agree, {k['partly']} partly agree, {k['disagree']} disagree" in report
+    for n in data["scene_sets"]:
+        assert (out / n / "report.md").is_file() and (out / n / "fig4_force_displacement.png").is_file()
+    assert json.loads((out / "reproduction.json").read_text())["prediction_counts"] == data["prediction_counts"]
 
 
 def test_fields_are_taken_at_exactly_the_reference_force(quick):

@@ -117,20 +117,22 @@ def evaluate_point(
 def _scene_quantities(spec: Spec, sname: str, qs: list, overrides: tuple, outdir: Path, pool, scheduler, force):
     """(values, failures, run count) of one scene's quantities: its searches first, then one
     batch of runs at the pressures the other quantities need (a search's run is reused for a
-    value at its end state)."""
+    value at its end state, and for any value when it ran with the scene's own increments)."""
     from .optimize import minimize_stiffness
 
     scene = str(spec.scenes[sname])
     vals, fails, runs = {}, [], 0
     at_end: dict = {}  # pressure -> CaseResult whose end state is known
+    whole: dict = {}  # pressure -> CaseResult run with the scene's own increments (its whole curve)
     for q in qs:
         if q.kind != "min_pressure":
             continue
+        increments = _search_increments(scene, overrides)
         try:
             o = minimize_stiffness(
                 scene, spec.pressure_key, q.range[0], q.range[1], outdir / q.name, tol=q.tol,
                 initial=list(q.initial) or None, overrides=overrides, workers=pool, scheduler=scheduler,
-                increments=_search_increments(scene, overrides), force=force,
+                increments=increments, force=force,
             )  # fmt: skip
         except SceneError as exc:
             vals[q.name] = float("nan")
@@ -143,12 +145,15 @@ def _scene_quantities(spec: Spec, sname: str, qs: list, overrides: tuple, outdir
         for e in o.evaluations:
             if e.case is not None and e.case.converged:
                 at_end.setdefault(round(e.x, 9), e.case)
+                if increments is None:
+                    whole.setdefault(round(e.x, 9), e.case)
     point_q = [q for q in qs if q.kind != "min_pressure"]
     need = {}
     for q in point_q:
-        reuse = q.kind == "summary" or (q.kind == "force" and q.displacement is None)
-        if not (reuse and round(q.pressure, 9) in at_end):
-            need[round(q.pressure, 9)] = q.pressure
+        key = round(q.pressure, 9)
+        end_only = q.kind == "summary" or (q.kind == "force" and q.displacement is None)
+        if key not in whole and not (end_only and key in at_end):
+            need[key] = q.pressure
     done = {}
     if need:
         cases = [Case(f"{sname}_p={p:.6g}", scene, ((spec.pressure_key, repr(p)),), overrides) for p in need.values()]
@@ -158,7 +163,7 @@ def _scene_quantities(spec: Spec, sname: str, qs: list, overrides: tuple, outdir
     extended = {}
     for q in point_q:
         key = round(q.pressure, 9)
-        r = done.get(key) or at_end.get(key)
+        r = done.get(key) or whole.get(key) or at_end.get(key)
         if r is None or not r.converged:
             vals[q.name] = float("nan")
             fails.append(f"{q.name}: run at {q.pressure:g} did not converge: {r.summary['failure'] if r else ''}")
@@ -294,10 +299,13 @@ def calibrate(
     progress: Callable[[str], None] | None = None,
     force: bool = False,
     confirm: bool = True,
+    only_targets=None,
 ) -> CalibrationResult:
     """Run (or resume) the calibration of `spec_path` into `outdir`; see the module docstring.
     `trials` overrides the spec's trial count (per study). `confirm`: rerun the best point
-    with the spec's `confirm_overrides` (if any) and record it."""
+    with the spec's `confirm_overrides` (if any) and record it. `only_targets`: calibrate
+    against these targets only (quantity names; parameters of scenes they do not run are
+    left out)."""
     import warnings
 
     import optuna
@@ -305,7 +313,7 @@ def calibrate(
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     t0 = time.perf_counter()
-    spec = load_spec(spec_path)
+    spec = load_spec(spec_path, only_targets)
     n_trials = spec.trials if trials is None else int(trials)
     if not spec.targets:
         raise SceneError(f"{spec.path}: targets: expected at least one target to calibrate against")
@@ -370,7 +378,7 @@ def _run_trial(study, trial, values, spec, out, pool, scheduler, force, say, k, 
     folder = out / "trials" / _trial_folder(sname, spec.name, trial.number)
     pr = evaluate_point(spec, values, folder, pool, scheduler, None, force)
     rec = _point_record(spec, pr)
-    for key in ("values", "quantities", "failures", "wall_s"):
+    for key in ("values", "quantities", "failures", "runs", "wall_s"):
         trial.set_user_attr(key, rec[key])
     if pr.ok and math.isfinite(rec["objective"]):
         study.tell(trial, rec["objective"])
@@ -425,6 +433,7 @@ def _all_trials(spec: Spec, storage: str) -> list[dict]:
                     "errors": target_errors(spec, q) if q else {},
                     "objective": t.value if t.value is not None else float("nan"),
                     "failures": t.user_attrs.get("failures", []),
+                    "runs": t.user_attrs.get("runs", 0),
                     "wall_s": t.user_attrs.get("wall_s", float("nan")),
                 }
             )
@@ -474,6 +483,7 @@ def write_outputs(res: CalibrationResult) -> None:
         ],  # fmt: skip
         "trials_finished": len(res.trials),
         "trials_failed": sum(r["state"] != "COMPLETE" for r in res.trials),
+        "runs": sum(r.get("runs", 0) for r in res.trials),
         "runs_this_invocation_s": res.wall_s,
         "best": res.best,
         "confirm": res.confirm,
@@ -567,8 +577,9 @@ def plot_pareto(spec: Spec, trials: list[dict], path) -> None:
     ax.axhspan(tb.value - tb.tolerance, tb.value + tb.tolerance, color="r", alpha=0.08)
     ax.set_xlabel(a)
     ax.set_ylabel(b)
+    ax.set_title("shaded: the targets' tolerance bands", fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     save_figure(fig, path)
 

@@ -119,6 +119,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     ca.add_argument("--trials", type=int, default=None, help="trials per study (default: the spec's `trials`)")
     ca.add_argument("--no-confirm", action="store_true", help="skip the rerun of the best point at confirm_overrides")
+    ca.add_argument(
+        "--targets", default=None, metavar="Q1,Q2", help="calibrate against these targets (quantity names) only"
+    )
     ca.add_argument("-q", "--quiet", action="store_true", help="print only the final lines")
     ca.add_argument("-v", "--verbose", action="store_true", help=VERBOSE_HELP)
     ca.add_argument("--force", action="store_true", help="continue a folder that holds another spec's calibration")
@@ -132,6 +135,13 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("-j", "--jobs", type=int, default=None, help="parallel processes (default: the number of cores)")
     rp.add_argument(
         "--scenes", default=None, help="folder with single_bubble.yaml and double_bubble.yaml (default ./scenes)"
+    )
+    rp.add_argument(
+        "--scene-set",
+        choices=("both", "literature", "calibrated"),
+        default="both",
+        help="literature-default scenes (single_bubble, double_bubble), study-calibrated ones (study_single, "
+        "study_double) or both, side by side in one claims table (default %(default)s)",
     )
     rp.add_argument("-q", "--quiet", action="store_true", help="print only the final lines")
     rp.add_argument("-v", "--verbose", action="store_true", help=VERBOSE_HELP)
@@ -312,6 +322,7 @@ def _calibrate(args) -> int:
         res = calibrate(
             args.spec, out, jobs=args.jobs, scheduler=args.scheduler, trials=args.trials, progress=_say(args),
             force=args.force, confirm=not args.no_confirm,
+            only_targets=None if args.targets is None else [t.strip() for t in args.targets.split(",")],
         )  # fmt: skip
     except KeyboardInterrupt:
         print(f"interrupted: finished trials are kept in {out}; rerun the same command to continue")
@@ -335,27 +346,29 @@ def _calibrate(args) -> int:
 
 def _reproduce(args) -> int:
     from .progress import Progress
-    from .reproduce import ReproductionError, reproduce
+    from .reproduce import SCENE_SETS, ReproductionError, reproduce_all
 
+    sets = [c for c in SCENE_SETS if args.scene_set in ("both", c.name)]
     try:
         with Progress(None, "reproduce", args.quiet, unit="run") as bar:  # the search decides the run count
-            data = reproduce(
-                args.outdir,
-                quick=args.quick,
-                jobs=args.jobs,
-                scene_dir=args.scenes,
-                progress=bar.say,
-                tick=bar.step,
-                force=args.force,
-            )
+            data = reproduce_all(
+                args.outdir, quick=args.quick, jobs=args.jobs, scene_dir=args.scenes, progress=bar.say,
+                tick=bar.step, force=args.force, scene_sets=sets,
+            )  # fmt: skip
     except ReproductionError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_NUMERICAL
-    for c in data["claims"]:
-        print(f"  {c['verdict']:>18}: {c['claim']}  (study {c['study']}; ours {c['ours']})")
+    for name, d in data["scene_sets"].items():
+        k = data["prediction_counts"][name]
+        print(f"{d['scene_set_title']}:")
+        for c in d["claims"]:
+            print(f"  {c['verdict']:>22}: {c['claim']}  (study {c['study']}; ours {c['ours']})")
+        print(
+            f"  predictions: {k['agree']} agree, {k['partly']} partly, {k['disagree']} disagree of {k['predictions']}"
+        )
     print(
-        f"reproduce ({data['resolution']}): {Path(args.outdir) / 'report.md'}, "
-        f"{len(data['figures'])} figures, {data['wall_time_s']:.0f} s"
+        f"reproduce ({data['resolution']}): {Path(args.outdir) / 'report.md'} "
+        f"({', '.join(data['scene_sets'])}), {data['wall_time_s']:.0f} s"
     )
     return EXIT_OK
 

@@ -22,10 +22,12 @@ tests/test_scenarios.py). `--quick` uses 0.8 mm elements and 0.5 mm increments.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
 from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -64,6 +66,36 @@ SETUPS = (
 
 
 @dataclass(frozen=True)
+class SceneSet:
+    """The pair of scenes (single, double) the study is compared with, and the claims fitted
+    in it (calibrated: not predictions)."""
+
+    name: str
+    title: str
+    scene_files: tuple  # (single, double)
+    calibrated: frozenset  # claim ids
+
+    def setups(self) -> tuple:
+        return tuple(dataclasses.replace(s, scene_file=f) for s, f in zip(SETUPS, self.scene_files))
+
+
+SCENE_SETS = (
+    SceneSet(
+        "literature",
+        "literature default",
+        ("single_bubble.yaml", "double_bubble.yaml"),
+        frozenset({"force_single_0.3"}),
+    ),
+    SceneSet(
+        "calibrated",
+        "study-calibrated",
+        ("study_single.yaml", "study_double.yaml"),
+        frozenset({"force_single_0.3", "min_pressure_single", "min_pressure_double"}),
+    ),
+)
+
+
+@dataclass(frozen=True)
 class Resolution:
     name: str
     overrides: tuple
@@ -77,7 +109,7 @@ RESOLUTIONS = {
 }
 
 
-def find_scene_dir(scene_dir=None) -> Path:
+def find_scene_dir(scene_dir=None, setups=SETUPS) -> Path:
     """The folder with the shipped scenes: the one given, else ./scenes, else the checkout's."""
     cands = (
         [Path(scene_dir)]
@@ -85,11 +117,11 @@ def find_scene_dir(scene_dir=None) -> Path:
         else [Path.cwd() / "scenes", Path(__file__).resolve().parents[1] / "scenes"]
     )
     for cand in cands:
-        if all((cand / s.scene_file).is_file() for s in SETUPS):
+        if all((cand / s.scene_file).is_file() for s in setups):
             return cand
     raise SceneError(
         f"--scenes: {scene_dir or './scenes'}: expected a folder with "
-        + " and ".join(s.scene_file for s in SETUPS)
+        + " and ".join(s.scene_file for s in setups)
         + " (run from the tisim checkout or pass --scenes)"
     )
 
@@ -123,28 +155,38 @@ class _Runs:
 
 
 def reproduce(
-    outdir, quick: bool = False, jobs: int | None = None, scene_dir=None, progress=None, tick=None, force=False
+    outdir,
+    quick: bool = False,
+    jobs: int | None = None,
+    scene_dir=None,
+    progress=None,
+    tick=None,
+    force=False,
+    scene_set: SceneSet = SCENE_SETS[0],
+    workers: Workers | None = None,
 ) -> dict:
-    """Run the whole reproduction into `outdir`; returns the reproduction.json content.
-    Every run goes to one pool of `jobs` worker processes (Taichi starts once per worker),
-    and the two configurations go on side by side."""
+    """Run the whole reproduction of one scene set (default: the literature scenes) into
+    `outdir`; returns the reproduction.json content. Every run goes to one pool of `jobs`
+    worker processes (Taichi starts once per worker; or `workers`), and the single and the
+    double setup go on side by side."""
     t0 = time.perf_counter()
     res = RESOLUTIONS["quick" if quick else "full"]
     out = Path(outdir)
-    sdir = find_scene_dir(scene_dir)
+    setups = scene_set.setups()
+    sdir = find_scene_dir(scene_dir, setups)
     say = progress or (lambda msg: None)
     report = case_reporter(say, tick)
 
-    for s in SETUPS:  # every scene error before anything runs
+    for s in setups:  # every scene error before anything runs
         for p in s.pressures:
             load_scene(str(sdir / s.scene_file), list(res.overrides) + [f"{PRESSURE_KEY}={p!r}"])
     # 1.-3. per configuration (its curves, its search, its reference states), both side by side:
     # their runs share one pool of worker processes, which never waits for the other's stage
-    threads = ThreadPoolExecutor(len(SETUPS))
-    with Workers(jobs) as workers:
+    threads = ThreadPoolExecutor(len(setups))
+    with nullcontext(workers) if workers is not None else Workers(jobs) as workers:
         runs = _Runs(res, sdir, out, jobs, workers, say, report, force)
         try:
-            futures = [threads.submit(_configuration, s, runs) for s in SETUPS]
+            futures = [threads.submit(_configuration, s, runs) for s in setups]
             wait(futures, return_when=FIRST_EXCEPTION)  # an error in one configuration stops both
             failed = [f.exception() for f in futures if f.done() and f.exception() is not None]
             if failed:
@@ -155,13 +197,13 @@ def reproduce(
             raise
         finally:
             threads.shutdown()
-    family = {s.name: fam for s, (fam, _, _) in zip(SETUPS, found)}
-    optimum = {s.name: opt for s, (_, opt, _) in zip(SETUPS, found)}
+    family = {s.name: fam for s, (fam, _, _) in zip(setups, found)}
+    optimum = {s.name: opt for s, (_, opt, _) in zip(setups, found)}
     states = [st for _, _, sts in found for st in sts]
-    curves = [c for s in SETUPS for c in family[s.name]]
+    curves = [c for s in setups for c in family[s.name]]
 
     # 4. outputs
-    data = _collect(res, family, optimum, states, time.perf_counter() - t0)
+    data = _collect(res, family, optimum, states, time.perf_counter() - t0, setups, scene_set)
     from . import figures
 
     figures.write_all(out, data, family, optimum, states, REFERENCE_FORCE)
@@ -178,6 +220,71 @@ def reproduce(
     atomic_write_text(out / "reproduction.json", json.dumps(data, indent=2) + "\n")
     atomic_write_text(out / "report.md", report_markdown(data))
     return data
+
+
+def reproduce_all(
+    outdir, quick: bool = False, jobs: int | None = None, scene_dir=None, progress=None, tick=None, force=False,
+    scene_sets=SCENE_SETS,
+) -> dict:  # fmt: skip
+    """`reproduce` for each scene set into outdir/<name>/ on one worker pool, then the
+    combined `report.md` (claims table with one column per scene set, prediction counts)
+    and `reproduction.json` ({"scene_sets": {name: that set's record}})."""
+    t0 = time.perf_counter()
+    out = Path(outdir)
+    for c in scene_sets:  # every scene error before anything runs
+        find_scene_dir(scene_dir, c.setups())
+    found = {}
+    with Workers(jobs) as workers:
+        for c in scene_sets:
+            (progress or (lambda m: None))(f"scene set {c.name} ({c.title}): {', '.join(c.scene_files)}")
+            found[c.name] = reproduce(
+                out / c.name, quick, jobs, scene_dir, progress, tick, force, scene_set=c, workers=workers
+            )
+    data = {
+        "tisim_version": __version__,
+        "resolution": next(iter(found.values()))["resolution"],
+        "scene_sets": found,
+        "prediction_counts": {n: prediction_counts(d["claims"]) for n, d in found.items()},
+        "wall_time_s": time.perf_counter() - t0,
+    }
+    atomic_write_text(out / "reproduction.json", json.dumps(data, indent=2) + "\n")
+    atomic_write_text(out / "report.md", combined_report_markdown(data, scene_sets))
+    return data
+
+
+def combined_report_markdown(data, scene_sets=SCENE_SETS) -> str:
+    """The claims table with one column per scene set, the prediction counts per set, and
+    links to each set's own report and figures."""
+    found = data["scene_sets"]
+    names = [c.name for c in scene_sets if c.name in found]
+    titles = {c.name: c.title for c in scene_sets}
+    lines = [
+        "# Reproduction of the air-cushioned glove study: literature-default and study-calibrated scenes",
+        "",
+        f"tisim {data['tisim_version']}, resolution `{data['resolution']}`, wall time {data['wall_time_s']:.0f} s. "
+        "Each scene set's own report (its tables, strains and figures): "
+        + ", ".join(f"[{titles[n]}]({n}/report.md)" for n in names)
+        + ". Rows marked *(calibrated)* were fitted in that scene set: they are not predictions.",
+        "",
+        "| claim | study | " + " | ".join(titles[n] for n in names) + " |",
+        "|---|---|" + "---|" * len(names),
+    ]
+    first = found[names[0]]["claims"]
+    for i, c in enumerate(first):
+        cells = []
+        for n in names:
+            r = found[n]["claims"][i]
+            cells.append(f"**{r['verdict']}**: {r['ours']}")
+        lines.append(f"| {c['claim']} | {c['study']} | " + " | ".join(cells) + " |")
+    lines += ["", "Predictions (rows not calibrated in that scene set):", ""]
+    for n in names:
+        k = data["prediction_counts"][n]
+        lines.append(
+            f"- {titles[n]}: {k['agree']} agree, {k['partly']} partly agree, {k['disagree']} disagree "
+            f"of {k['predictions']} predictions"
+        )
+    lines += ["", "Verdict rules and explanations: each scene set's report.", ""]
+    return "\n".join(lines)
 
 
 def _configuration(s: Setup, runs: _Runs):
@@ -334,16 +441,19 @@ def skin_plate_clearance(fields: Fields, u: np.ndarray) -> float:
 # ----------------------------------------------------------------------------- collect + report
 
 
-def _collect(res, family, optimum, states, wall) -> dict:
+def _collect(res, family, optimum, states, wall, setups=SETUPS, scene_set=SCENE_SETS[0]) -> dict:
     data = {
         "tisim_version": __version__,
+        "scene_set": scene_set.name,
+        "scene_set_title": scene_set.title,
+        "calibrated_claims": sorted(scene_set.calibrated),
         "resolution": res.name,
         "overrides": list(res.overrides),
         "reference_force_N_per_m": REFERENCE_FORCE,
         "setups": {},
         "reference_states": [],
     }
-    for s in SETUPS:
+    for s in setups:
         curves = []
         for p, c in zip(s.pressures, family[s.name]):
             f = load_fields(c.outdir)
@@ -388,7 +498,7 @@ def _collect(res, family, optimum, states, wall) -> dict:
                 "displacement": displacement_maximum(st),
             }
         )
-    data["claims"] = claims(data)
+    data["claims"] = claims(data, scene_set.calibrated)
     data["wall_time_s"] = wall
     return data
 
@@ -428,8 +538,29 @@ def _ratio_claim(cid: str, text: str, study: float, ours: float, ours_text: str,
     }
 
 
-def claims(data) -> list[dict]:
-    """One row per claim of the study (notes: 'Reported results to compare with')."""
+def claims(data, calibrated=frozenset({"force_single_0.3"})) -> list[dict]:
+    """One row per claim of the study (notes: 'Reported results to compare with'); the rows in
+    `calibrated` are marked: the scene set was fitted to them, they are not predictions."""
+    rows = _claim_rows(data)
+    for r in rows:
+        if r["id"] in calibrated and "calibrated" not in r["verdict"]:
+            r["verdict"] += " (calibrated)"
+            r["explanation"] = "calibrated against this number (scenes/calibration/study.yaml); not a prediction" + (
+                ""
+                if r["verdict"].startswith("agree")
+                else "; no point within the bounds reached it with the other "
+                "targets (docs/reproduction.md, the Pareto front)"
+            )
+    return rows
+
+
+def prediction_counts(rows: list[dict]) -> dict:
+    """agree / partly / disagree among the rows that are predictions (not calibrated)."""
+    pred = [r["verdict"] for r in rows if "calibrated" not in r["verdict"]]
+    return {v: pred.count(v) for v in ("agree", "partly", "disagree")} | {"predictions": len(pred)}
+
+
+def _claim_rows(data) -> list[dict]:
     rows = []
     S, D = data["setups"]["single"], data["setups"]["double"]
     for name, s in (("single", S), ("double", D)):
@@ -618,7 +749,7 @@ def report_markdown(data) -> str:
     and verdicts, stiffness against pressure, the optimum searches, the peak volumetric strains, the figures."""
     S, D = data["setups"]["single"], data["setups"]["double"]
     lines = [
-        "# Reproduction of the air-cushioned glove study",
+        f"# Reproduction of the air-cushioned glove study: {data.get('scene_set_title', 'literature default')}",
         "",
         f"tisim {data['tisim_version']}, resolution `{data['resolution']}` "
         f"(overrides: {', '.join(data['overrides'])}), "

@@ -41,6 +41,7 @@ import hashlib
 import json
 import math
 import operator
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -243,8 +244,10 @@ def _require(d: dict, key: str, where: str):
     return d[key]
 
 
-def load_spec(path) -> Spec:
+def load_spec(path, only_targets=None) -> Spec:
     """Read and check a spec file; SceneError `file: key: problem` on anything wrong.
+    `only_targets`: keep only these targets (quantity names) and the quantities they need
+    (a calibration of part of the spec: recorded in its digest).
     Every scene is loaded with the spec's overrides and each parameter's keys, so a wrong key
     fails here, before any run."""
     path = Path(path)
@@ -365,7 +368,29 @@ def load_spec(path) -> Spec:
         tuple(targets), pareto, raw,
     )  # fmt: skip
     _check_scenes(spec, ctx)
-    return spec
+    return spec if only_targets is None else _restrict(spec, list(only_targets), ctx)
+
+
+def _restrict(spec: Spec, names: list, ctx: str) -> Spec:
+    have = {t.quantity for t in spec.targets}
+    for n in names:
+        if n not in have:
+            raise SceneError(f"{ctx}: --targets: {n!r}: expected one of the targets {', '.join(sorted(have))}")
+    keep, todo = set(), list(names)
+    while todo:  # the targets' quantities and what their ratios divide
+        q = spec.quantities[todo.pop()]
+        keep.add(q.name)
+        todo += [o for o in q.of if o not in keep]
+    quantities = {n: q for n, q in spec.quantities.items() if n in keep}
+    scenes = {q.scene for q in quantities.values() if q.scene}
+    parameters = tuple(p for p in spec.parameters if any(s in scenes for s, _, _ in p.sets))
+    raw = dict(spec.raw, only_targets=names)
+    pareto = spec.pareto if all(q in names for q in spec.pareto) else ()
+    return dataclasses.replace(
+        spec, name=f"{spec.name}[{','.join(names)}]", parameters=parameters, quantities=quantities,
+        scenes={n: p for n, p in spec.scenes.items() if n in scenes},
+        targets=tuple(t for t in spec.targets if t.quantity in names), pareto=pareto, raw=raw,
+    )  # fmt: skip
 
 
 def _quantity(name: str, qr, where: str, scenes: dict, all_q: dict) -> Quantity:
@@ -416,6 +441,8 @@ def assignments(spec: Spec, values: dict) -> dict:
     out = {s: [] for s in spec.scenes}
     for p in spec.parameters:
         for sname, key, expr in p.sets:
+            if sname not in out:  # a scene that a restricted spec does not run
+                continue
             v = evaluate_expression(expr, values)
             out[sname].append(f"{key}={v!r}" if isinstance(v, float) else f"{key}={v}")
     return out
