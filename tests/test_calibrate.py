@@ -245,3 +245,51 @@ def test_best_scene_text_applies_no_run_overrides(tmp_path):
 def _write(p, text):
     p.write_text(text)
     return p
+
+
+def test_only_targets_keeps_the_quantities_scenes_and_keys_they_need(tmp_path):
+    """--targets F3: the ratio and F0 go, the targets and the Pareto pair that need them too;
+    an unknown target is a bad spec naming it; the restriction is part of the digest."""
+    text = spec_text(targets_for({"F0": 1.0, "F3": 2.0, "area3": 3.0}))
+    text = text.replace("  - {quantity: F0,", "  - {quantity: F3, value: 2.0, tolerance: 0.1}\n  - {quantity: F0,")
+    spec = write_spec(tmp_path, text)
+    full = load_spec(spec)
+    part = load_spec(spec, ["F3"])
+    assert list(part.quantities) == ["F3"] and [t.quantity for t in part.targets] == ["F3"]
+    assert part.pareto == () and part.name == "recovery[F3]" and part.digest() != full.digest()
+    assert [p.name for p in part.parameters] == ["height", "wall"]
+    with pytest.raises(SceneError, match="--targets: 'ratio'"):
+        load_spec(spec, ["ratio"])
+
+
+def test_a_categorical_key_run_per_value_gets_one_study_each(truth, tmp_path):
+    """mode: per_value: one Optuna study per value, each with the spec's trial count; the best
+    point is the best over all studies and its folder carries the value."""
+    per_value = (
+        "  base:\n"
+        "    choices: [seams, bonded]\n"
+        "    mode: per_value\n"
+        "    source: test (seams and bonded inflate alike)\n"
+        "    set: {probe: [bubbles.0.base]}\n"
+    )
+    spec = write_spec(tmp_path, spec_text(targets_for(truth), trials=3, extra_param=per_value))
+    res = calibrate(spec, tmp_path / "out", jobs=2, confirm=False)
+    studies = sorted({r["study"] for r in res.trials})
+    assert studies == ["recovery[base=bonded]", "recovery[base=seams]"]
+    assert all(sum(r["study"] == s for r in res.trials) == 3 for s in studies)
+    assert all(r["values"]["base"] == r["study"].split("=")[1][:-1] for r in res.trials)
+    assert res.best["objective"] == min(r["objective"] for r in res.trials)
+    assert (tmp_path / "out" / "trials" / "base-seams" / "0000").is_dir()
+
+
+def test_calibration_on_a_local_dask_cluster_matches_the_local_pool(truth, tmp_path):
+    """The trials' runs through a LocalCluster (--scheduler) give the same trials as the local
+    worker pool: the same points and quantities (to round-off, as in the resume test)."""
+    distributed = pytest.importorskip("distributed")
+    spec = write_spec(tmp_path, spec_text(targets_for(truth), trials=3))
+    local = calibrate(spec, tmp_path / "local", jobs=2, confirm=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        remote = calibrate(spec, tmp_path / "dask", scheduler=cluster.scheduler_address, confirm=False)
+    assert [r["values"] for r in remote.trials] == [r["values"] for r in local.trials]
+    for a, b in zip(remote.trials, local.trials):
+        assert a["quantities"] == pytest.approx(b["quantities"], rel=1e-6)

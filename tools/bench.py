@@ -442,7 +442,7 @@ def section_reproduce(repeat: int) -> dict:
         walls = []
         for _ in range(repeat):
             with tempfile.TemporaryDirectory() as d:
-                w, _ = _python(["-m", "tisim", "reproduce", "-o", d, "-j", "2", *extra])
+                w, _ = _python(["-m", "tisim", "reproduce", "-o", d, "-j", "2", "--scene-set", "literature", *extra])
                 walls.append(w)
         out[label + "_wall_s"] = stats(walls)
     return out
