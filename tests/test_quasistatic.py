@@ -137,6 +137,38 @@ def test_failed_increment_is_restored_and_retried_in_halves(single, monkeypatch)
     np.testing.assert_allclose(r.force, single.force, rtol=2e-3)
 
 
+def test_increment_that_does_not_converge_is_restored_and_retried_in_halves(single, monkeypatch):
+    """An increment whose relaxation runs out of steps (here: its state scrambled and
+    reported not converged) is restored and taken in two halves, as a numerical failure is;
+    the curve is the same. Without a cut left it stays a failure naming max_steps."""
+    import dataclasses
+
+    from tisim.solver import Relaxation
+
+    labels = []
+    original = Relaxation.solve
+
+    def stalls(self, context):
+        labels.append(context)
+        stats = original(self, context)
+        if context.startswith("increment 3/") and "sub-step" not in context:
+            self.dev.put("node_u", self.dev.get("node_u") * 1.5)  # where a chattering run may end
+            return dataclasses.replace(stats, converged=False)
+        return stats
+
+    monkeypatch.setattr(Relaxation, "solve", stalls)
+    r = run("single_bubble")
+    assert r.converged, r.failure
+    assert [c for c in labels if c.startswith("increment 3/")][1:] == [
+        "increment 3/5 (d = 1.8 mm), sub-step 1",
+        "increment 3/5 (d = 1.8 mm), sub-step 1",
+    ]
+    np.testing.assert_allclose(r.force, single.force, rtol=2e-3)
+    monkeypatch.setattr("tisim.quasistatic.MAX_CUTS", 0)
+    r = run("single_bubble")
+    assert not r.converged and "increment 3/5 (d = 1.8 mm) did not converge within solver.max_steps" in r.failure
+
+
 def test_failed_inflation_is_ramped_in_pressure_steps(single, monkeypatch):
     """Inject a numerical failure into the one-shot inflation: the run restores the
     uninflated state, ramps the pressure in two steps and ends on the same curve."""

@@ -142,6 +142,9 @@ def _scene_quantities(spec: Spec, sname: str, qs: list, overrides: tuple, outdir
         vals[q.name] = o.best.x if o.found else float("nan")
         if not o.found:
             fails.append(f"{q.name}: no run of the search converged")
+        elif o.failed:  # a minimum found among the runs that converged may not be the minimum
+            fails.append(f"{q.name}: {len(o.failed)} runs of the search did not converge: " + ", ".join(
+                f"{e.x:.4g}" for e in o.failed))  # fmt: skip
         for e in o.evaluations:
             if e.case is not None and e.case.converged:
                 at_end.setdefault(round(e.x, 9), e.case)

@@ -11,6 +11,7 @@ numerically is restored and retried in halves.
 
 from __future__ import annotations
 
+import logging
 import time
 from typing import Callable, Optional
 
@@ -36,7 +37,8 @@ from .solver import (
 )
 
 Progress = Optional[Callable[[int, int, dict], None]]
-MAX_CUTS = 4  # an increment that fails numerically is retried in up to 2^4 sub-steps
+log = logging.getLogger("tisim.quasistatic")
+MAX_CUTS = 4  # an increment that fails numerically or does not converge is retried in up to 2^4 sub-steps
 
 
 def simulate(scene, progress: Progress = None) -> Result:
@@ -216,25 +218,26 @@ class QuasiStaticRun:
     def _reach(self, target: float, label: str, level: int):
         """Relax at bone (or probe) displacement `target` from the last converged state. On a
         numerical failure (non-finite values, an element that stays inverted, a collapsed cell)
-        that state is restored and the step is taken in two halves, at most MAX_CUTS times.
-        Returns (stats, steps spent) or (None, steps) after recording the failure."""
+        or no convergence within solver.max_steps (e.g. contacts switching between stick and
+        slip over a large step) that state is restored and the step is taken in two halves,
+        at most MAX_CUTS times. Returns (stats, steps spent) or (None, steps) after recording
+        the failure."""
         saved = self._save()
         d0 = self.reached[-1][0]
         self._start_from(target)
+        can_cut = level < MAX_CUTS and target != d0
         try:
             stats = self.relax.solve(label + (f", sub-step {level}" if level else ""))
         except NumericalFailure:
             self.total_steps += self.relax.last_steps
-            if level >= MAX_CUTS or target == d0:
+            if not can_cut:
                 raise
-            self._restore(saved)
-            first, n1 = self._reach(0.5 * (d0 + target), label, level + 1)
-            if first is None:
-                return None, n1
-            second, n2 = self._reach(target, label, level + 1)
-            return second, n1 + n2
+            return self._halves(saved, d0, target, label, level, self.relax.last_steps)
         self.total_steps += stats.steps
         if not stats.converged:
+            if can_cut:
+                log.info("%s: not converged in %d steps; restored and retried in two halves", label, stats.steps)
+                return self._halves(saved, d0, target, label, level, stats.steps)
             self.converged = False
             self.failure = self._not_converged(label, stats)
             return None, stats.steps
@@ -245,6 +248,15 @@ class QuasiStaticRun:
             return None, stats.steps
         self.reached.append((target, self.dev.get("node_u")))
         return stats, stats.steps
+
+    def _halves(self, saved: dict, d0: float, target: float, label: str, level: int, spent: int):
+        """The step d0 -> target again from the restored state `saved`, in two halves."""
+        self._restore(saved)
+        first, n1 = self._reach(0.5 * (d0 + target), label, level + 1)
+        if first is None:
+            return None, spent + n1
+        second, n2 = self._reach(target, label, level + 1)
+        return second, spent + n1 + n2
 
     def _start_from(self, target: float) -> None:
         """Start guess: the polynomial (solver.extrapolation_order) through the last converged

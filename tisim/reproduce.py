@@ -2,12 +2,14 @@
 
     tisim reproduce [-o OUTDIR] [--quick] [-j N]
 
-1. runs both configurations (scenes/single_bubble.yaml, scenes/double_bubble.yaml)
+1. runs both configurations of a scene set (literature default: scenes/single_bubble.yaml,
+   scenes/double_bubble.yaml; study-calibrated: scenes/study_single.yaml, study_double.yaml)
    at the study's initial pressures to its 3 mm displacement;
 2. finds each one's minimum-stiffness pressure with the bracketing search of
-   `tisim.optimize`, seeded with those curves; the search's own runs take 3 load
-   increments (the secant stiffness needs only the frictionless end state, which
-   does not depend on the path: `minimize_stiffness`);
+   `tisim.optimize`, seeded with those curves; without friction the search's own
+   runs take 3 load increments (the secant stiffness needs only the end state,
+   which then does not depend on the path: `minimize_stiffness`), with friction
+   the curves' increments;
 3. evaluates the fields at exactly the reference force F = 104 N/m (linear in the
    load between the two converged increments that bracket it; a curve that stops
    below it, or a search run, is rerun with the curves' increment size) for
@@ -287,6 +289,11 @@ def combined_report_markdown(data, scene_sets=SCENE_SETS) -> str:
     return "\n".join(lines)
 
 
+def _frictionless(scene: str, overrides: tuple) -> bool:
+    """The search's runs may take fewer increments only where the end state does not depend on the path."""
+    return load_scene(scene, list(overrides)).contact.friction == 0.0
+
+
 def _configuration(s: Setup, runs: _Runs):
     """Steps 1-3 for one configuration: (its curves, OptimizeResult, [ReferenceState])."""
     cases = [runs.case(f"{s.name}_dp0={p:g}", s, p) for p in s.pressures]
@@ -305,7 +312,7 @@ def _configuration(s: Setup, runs: _Runs):
         known=list(zip(s.pressures, family)),
         progress=runs.report,
         force=runs.force,
-        increments=runs.res.search_increments,
+        increments=runs.res.search_increments if _frictionless(runs.scene(s), runs.res.overrides) else None,
         workers=runs.workers,
     )
     runs.say(f"  {s.name}: " + opt.describe())
