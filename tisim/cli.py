@@ -341,6 +341,8 @@ def _calibrate(args) -> int:
     if res.confirm is not None:
         cq = ", ".join(f"{q} = {v:.4g}" for q, v in res.confirm["quantities"].items())
         print(f"confirmed with {' '.join(res.confirm['overrides'])}: {cq}, objective {res.confirm['objective']:.4g}")
+        if res.confirm["failures"]:
+            print("warning: the confirmation had failures: " + "; ".join(res.confirm["failures"]), file=sys.stderr)
     return EXIT_OK
 
 

@@ -579,7 +579,7 @@ def _claim_rows(data) -> list[dict]:
         a, c = o["bracket"]
         k_study = next(e["stiffness_N_per_m2"] for e in o["evaluations"] if abs(e["value"] - study) < 1e-9)
         excess = k_study / o["best_stiffness_N_per_m2"] - 1
-        if a - grid_res <= study <= c + grid_res:
+        if a - grid_res - 1e-9 <= study <= c + grid_res + 1e-9:  # 1e-9: bracket ends are sums of floats
             verdict = "agree"
         elif excess <= 0.02:
             verdict = "partly"

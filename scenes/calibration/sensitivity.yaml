@@ -14,7 +14,9 @@
 # nothing is fitted here.
 name: sensitivity
 seed: 1
-overrides: [symmetry=half, mesh.element_size=0.8e-3, loading.increments=6]
+# max_steps: an increment that has not converged in 100,000 steps (20x a typical one) is cut in halves
+# sooner than with the scenes' 200,000, which bounds the cost of the points that chatter.
+overrides: [symmetry=half, mesh.element_size=0.8e-3, loading.increments=6, solver.max_steps=100000]
 scenes:
   single: ../single_bubble.yaml
   double: ../double_bubble.yaml
@@ -63,11 +65,13 @@ parameters:
       single: {fingertip.layers.subcutaneous.material.c10: "0.4 * subcut_mu", fingertip.layers.subcutaneous.material.c01: "0.1 * subcut_mu"}
       double: {fingertip.layers.subcutaneous.material.c10: "0.4 * subcut_mu", fingertip.layers.subcutaneous.material.c01: "0.1 * subcut_mu"}
   friction:
-    range: [0.0, 0.8]
+    range: [0.1, 0.8]
     source: >-
       Coulomb friction of every contact (skin on film, film on plate, film on film), not given in the study;
-      dry polymer films on skin or steel ~0.3-1.0; 0 is the shipped scenes' frictionless choice. With a free
-      base it holds the cells in place instead of letting the finger push them apart
+      dry polymer films on skin or steel ~0.3-1.0. With a free base it holds the cells in place instead of
+      letting the finger push them apart. The screening starts at 0.1, not at the calibration's 0: a free
+      double configuration without friction is ill-posed (the cells slide apart, the force at 3 mm falls
+      towards zero) and its relaxation takes minutes per point
     set:
       single: [contact.friction]
       double: [contact.friction]
