@@ -142,31 +142,51 @@ def test_morris_sigma_flags_only_the_interacting_factors():
     assert rows["x1"]["mu_star"] == pytest.approx(5.0, rel=1e-9)
 
 
-def test_morris_nan_drops_exactly_one_trajectory(morris_linear):
-    """A NaN at the first or the last row of trajectory 1 (rows 5..9) drops that trajectory only:
-    a cut shifted by one row would keep the NaN (and spoil every index) or drop a neighbour."""
+def test_morris_nan_removes_only_the_two_effects_it_enters(morris_linear):
+    """A NaN at the first or the last row of trajectory 1 (rows 5..9) removes the one step it
+    ends (a point inside a trajectory: two); the other effects of that trajectory stay, and a
+    cut shifted by one row would keep a NaN step (and spoil every index) or drop a good one."""
     U, _, out = morris_linear
-    first, last = out["y"].copy(), out["y"].copy()
-    first[5] = np.nan
-    last[9] = np.nan
-    res = morris_indices(UNIT4, U, {"first": first, "last": last, "clean": out["y"]})
-    assert res["clean"]["trajectories_used"] == 20  # per output: the others keep their trajectories
-    for name in ("first", "last"):
+    first, last, inner = out["y"].copy(), out["y"].copy(), out["y"].copy()
+    first[5] = last[9] = inner[7] = np.nan
+    res = morris_indices(UNIT4, U, {"first": first, "last": last, "inner": inner, "clean": out["y"]})
+    assert res["clean"]["trajectories_used"] == 20 and sum(res["clean"]["effects_used"].values()) == 80
+    for name, lost in (("first", 1), ("last", 1), ("inner", 2)):
         assert res[name]["trajectories_used"] == 19
+        assert sum(res[name]["effects_used"].values()) == 80 - lost
         assert [r["factor"] for r in res[name]["rows"]] == ["x1", "x2", "x3", "x4"]
         rows = by_factor(res[name]["rows"])
-        assert rows["x1"]["mu_star"] == pytest.approx(10.0, rel=1e-9)
-        assert rows["x1"]["sigma"] < 1e-9  # a misaligned cut would mix points of two trajectories
+        for k, c in LINEAR.items():
+            assert rows[k]["mu_star"] == pytest.approx(abs(c), rel=1e-9, abs=1e-12)
+        assert rows["x1"]["sigma"] < 1e-9  # a misaligned step would mix points of two trajectories
 
 
-def test_morris_with_under_two_trajectories_gives_nan():
+def test_morris_effects_of_complete_trajectories_are_salibs():
+    """The elementary effects used where points failed give SALib's mu*, mu and sigma on complete data."""
+    from SALib.analyze import morris
+
+    from tisim.sensitivity import elementary_effects, problem
+
+    U, points = morris_design(UNIT4, trajectories=12, seed=2)
+    y = evaluate(points, lambda p: 5.0 * p["x1"] + 4.0 * p["x2"] * p["x3"] + p["x4"] ** 2)
+    si = morris.analyze(problem(UNIT4), U, y, num_levels=4, seed=0)
+    ee = elementary_effects(U, y, 5)
+    for i in range(4):
+        assert len(ee[i]) == 12
+        assert np.abs(ee[i]).mean() == pytest.approx(si["mu_star"][i], rel=1e-12)
+        assert ee[i].mean() == pytest.approx(si["mu"][i], rel=1e-12, abs=1e-12)
+        assert ee[i].std(ddof=1) == pytest.approx(si["sigma"][i], rel=1e-12, abs=1e-12)
+
+
+def test_morris_factor_with_under_two_effects_gives_nan():
     U, points = morris_design(UNIT4, trajectories=2, seed=0)
     y = evaluate(points, linear)
-    y[0] = np.nan
+    y[0] = np.nan  # the first step of trajectory 0 goes: its factor keeps one effect
     res = morris_indices(UNIT4, U, {"y": y})["y"]
     assert res["trajectories_used"] == 1
-    assert all(math.isnan(r["mu_star"]) for r in res["rows"])
-    assert [r["factor"] for r in res["rows"]] == ["x1", "x2", "x3", "x4"]
+    nan = [r["factor"] for r in res["rows"] if math.isnan(r["mu_star"])]
+    assert len(nan) == 1 and res["effects_used"][nan[0]] == 1
+    assert sorted(r["factor"] for r in res["rows"]) == ["x1", "x2", "x3", "x4"]
 
 
 # ----------------------------------------------------------------------------- Sobol

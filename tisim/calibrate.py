@@ -143,6 +143,7 @@ def _scene_quantities(spec: Spec, sname: str, qs: list, overrides: tuple, outdir
         if not o.found:
             fails.append(f"{q.name}: no run of the search converged")
         elif o.failed:  # a minimum found among the runs that converged may not be the minimum
+            vals[q.name] = float("nan")
             fails.append(f"{q.name}: {len(o.failed)} runs of the search did not converge: " + ", ".join(
                 f"{e.x:.4g}" for e in o.failed))  # fmt: skip
         for e in o.evaluations:

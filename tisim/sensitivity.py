@@ -99,9 +99,11 @@ def morris_design(factors, trajectories: int, levels: int = 4, seed: int = 0) ->
 
 
 def morris_indices(factors, U: np.ndarray, outputs: dict, levels: int = 4, seed: int = 0) -> dict:
-    """Morris indices per output: {output: {"trajectories_used": int, "rows": [...]}}, rows one per factor
-    {"factor", "mu_star", "mu_star_conf", "sigma", "mu"} sorted by mu_star descending (output units per
-    full factor range). Trajectories with a NaN output are dropped; under 2 left, the indices are NaN."""
+    """Morris indices per output: {output: {"trajectories_used": int, "effects_used": {factor: int},
+    "rows": [...]}}, rows one per factor {"factor", "mu_star", "mu_star_conf", "sigma", "mu"} sorted by
+    mu_star descending (output units per full factor range). With every trajectory complete these are
+    SALib's; a NaN output (a failed point) removes only the two elementary effects it enters, and the
+    indices come from the effects left (`elementary_effects`; a factor with fewer than 2 gets NaN)."""
     from SALib.analyze import morris
 
     prob = problem(factors)
@@ -110,16 +112,50 @@ def morris_indices(factors, U: np.ndarray, outputs: dict, levels: int = 4, seed:
     for name, y in outputs.items():
         y = _check_output(name, y, U, size)
         keep = _complete_groups(y, size)
-        rows = [_nan_row(f.name, ("mu_star", "mu_star_conf", "sigma", "mu")) for f in factors]
-        if keep.sum() >= MIN_GROUPS:
-            sel = np.repeat(keep, size)
-            si = morris.analyze(prob, U[sel], y[sel], num_levels=levels, seed=seed)
+        effects = elementary_effects(U, y, size)
+        if keep.all() and keep.sum() >= MIN_GROUPS:
+            si = morris.analyze(prob, U, y, num_levels=levels, seed=seed)
             rows = [
                 {"factor": f.name, **{k: float(si[k][i]) for k in ("mu_star", "mu_star_conf", "sigma", "mu")}}
                 for i, f in enumerate(factors)
             ]
-        result[name] = {"trajectories_used": int(keep.sum()), "rows": _sorted(rows, "mu_star")}
+        else:
+            rng = np.random.default_rng(seed)
+            rows = [_effect_row(f.name, effects[i], rng) for i, f in enumerate(factors)]
+        result[name] = {
+            "trajectories_used": int(keep.sum()),
+            "effects_used": {f.name: len(effects[i]) for i, f in enumerate(factors)},
+            "rows": _sorted(rows, "mu_star"),
+        }
     return result
+
+
+def elementary_effects(U: np.ndarray, y: np.ndarray, size: int) -> list[np.ndarray]:
+    """Per factor, the elementary effects (y_b - y_a) / (u_b - u_a) of every step of every trajectory
+    (`size` = D + 1 rows each) whose two points have finite outputs: Morris's definition, as SALib's."""
+    D = U.shape[1]
+    out = [[] for _ in range(D)]
+    for g in range(len(y) // size):
+        for t in range(g * size, (g + 1) * size - 1):
+            du = U[t + 1] - U[t]
+            i = int(np.argmax(np.abs(du)))
+            if np.isfinite(y[t]) and np.isfinite(y[t + 1]) and du[i] != 0:
+                out[i].append((y[t + 1] - y[t]) / du[i])
+    return [np.array(e, dtype=float) for e in out]
+
+
+def _effect_row(name: str, ee: np.ndarray, rng, resamples: int = 1000) -> dict:
+    """mu*, its 95 % bootstrap half-width (as SALib computes it), sigma and mu of the effects `ee`."""
+    if len(ee) < MIN_GROUPS:
+        return _nan_row(name, ("mu_star", "mu_star_conf", "sigma", "mu"))
+    boot = np.abs(ee[rng.integers(0, len(ee), size=(resamples, len(ee)))]).mean(axis=1)
+    return {
+        "factor": name,
+        "mu_star": float(np.abs(ee).mean()),
+        "mu_star_conf": float(1.96 * boot.std(ddof=1)),
+        "sigma": float(ee.std(ddof=1)),
+        "mu": float(ee.mean()),
+    }
 
 
 # ----------------------------------------------------------------------------- Sobol

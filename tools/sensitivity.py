@@ -140,6 +140,17 @@ def valid_design(make, count: int, size: int, ok) -> tuple[np.ndarray, list[dict
         k *= 2
 
 
+def usable(spec: Spec, record: dict, name: str) -> float:
+    """A point's quantity, or NaN where a failure names it or a quantity it divides (e.g. a
+    minimum-stiffness search some of whose runs did not converge)."""
+    q = spec.quantities[name]
+    if any(f.startswith(f"{name}:") or f.startswith("scene:") for f in record["failures"]):
+        return float("nan")
+    if q.kind == "ratio":
+        return record["quantities"][name] if all(np.isfinite(usable(spec, record, o)) for o in q.of) else float("nan")
+    return record["quantities"][name]
+
+
 def _strict(o):
     """JSON-ready: nan/inf -> None (strict JSON has no NaN), numpy scalars -> Python."""
     if isinstance(o, (np.floating, np.integer, np.bool_)):
@@ -274,7 +285,7 @@ def main(argv=None) -> int:
     except SceneError as exc:  # e.g. a point folder holding runs of another spec or scene
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    outputs = {q: np.array([r["quantities"][q] for r in records], dtype=float) for q in spec.quantities}
+    outputs = {q: np.array([usable(spec, r, q) for r in records], dtype=float) for q in spec.quantities}
     if args.method == "morris":
         indices = morris_indices(factors, U, outputs, args.levels, seed)
     else:
