@@ -256,7 +256,7 @@ def test_markdown_table_names_the_top_factors_in_order(morris_linear, sobol_ishi
     lines = table.strip().splitlines()
     assert len(lines) == 3 and lines[0].startswith("| output |")
     row = lines[2]
-    assert row.startswith("| y | 20 trajectories |")
+    assert row.startswith("| y | 20 complete trajectories, 20-20 effects per factor |")
     assert row.index("`x1` 10 (mu*)") < row.index("`x2` 3 (mu*)") < row.index("`x3` 0.1 (mu*)")
     assert "`x4`" not in row  # top 3 only
     U, _, out = sobol_ishigami

@@ -227,9 +227,11 @@ def _sorted(rows: list[dict], key: str) -> list[dict]:
 
 
 def _used(entry: dict) -> str:
-    """'T trajectories' or 'n samples' of one output's result."""
+    """'T complete trajectories, e-E effects per factor' or 'n samples' of one output's result."""
     if "trajectories_used" in entry:
-        return f"{entry['trajectories_used']} trajectories"
+        e = entry.get("effects_used", {}).values()
+        per = f", {min(e)}-{max(e)} effects per factor" if e else ""
+        return f"{entry['trajectories_used']} complete trajectories{per}"
     return f"{entry['samples_used']} samples"
 
 

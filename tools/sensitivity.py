@@ -180,8 +180,9 @@ def _stored(path: Path, values: dict, digest: str) -> dict | None:
     return rec
 
 
-def run_points(spec, points, factors, held, outdir: Path, jobs, scheduler, force, say) -> list[dict]:
-    """Evaluate (or reuse) every design point in order; one record per point."""
+def run_points(spec, points, factors, held, outdir: Path, jobs, scheduler, force, say, stored_only=False) -> list:
+    """Evaluate (or reuse) every design point in order; one record per point. `stored_only`: evaluate
+    nothing, a point without a stored record counts as failed (the indices of a study cut short)."""
     digest = spec.digest()
     names = [f.name for f in factors]
     records = []
@@ -192,6 +193,10 @@ def run_points(spec, points, factors, held, outdir: Path, jobs, scheduler, force
             folder = outdir / "points" / f"{i:04d}"
             rec = None if force else _stored(folder / "point.json", values, digest)
             reused = rec is not None
+            if rec is None and stored_only:
+                nan = {q: float("nan") for q in spec.quantities}
+                rec = {"index": i, "spec_digest": digest, "values": values, "quantities": nan,
+                       "failures": ["not evaluated (--analyze-only)"], "runs": 0, "wall_s": 0.0}  # fmt: skip
             if rec is None:
                 folder.mkdir(parents=True, exist_ok=True)
                 pr = evaluate_point(spec, values, folder, pool, scheduler, force=force)
@@ -228,6 +233,11 @@ def main(argv=None) -> int:
     ap.add_argument("--scheduler", default=None, help="Dask scheduler address to run on instead of local workers")
     ap.add_argument("--top", type=int, default=3, help="factors per quantity in the markdown table")
     ap.add_argument("--force", action="store_true", help="re-evaluate every point (complete runs are still reused)")
+    ap.add_argument(
+        "--analyze-only",
+        action="store_true",
+        help="evaluate no point: the indices from the points already stored (the others count as failed)",
+    )
     ap.add_argument(
         "--keep-invalid",
         action="store_true",
@@ -280,7 +290,16 @@ def main(argv=None) -> int:
         print(f"  held at the middle{' (not in ' + args.base + ')' if args.base else ''}: {_fmt(middle)}", flush=True)
     try:
         records = run_points(
-            spec, points, factors, held, out, args.jobs, args.scheduler, args.force, lambda m: print(m, flush=True)
+            spec,
+            points,
+            factors,
+            held,
+            out,
+            args.jobs,
+            args.scheduler,
+            args.force,
+            lambda m: print(m, flush=True),
+            args.analyze_only,
         )
     except SceneError as exc:  # e.g. a point folder holding runs of another spec or scene
         print(f"error: {exc}", file=sys.stderr)
