@@ -129,7 +129,7 @@ def test_calibration_recovers_two_known_parameters(truth, tmp_path):
 
 
 def _running_trial(proc, storage: str, folder, timeout: float) -> int:
-    """The number of a trial that is RUNNING (number >= 2) and has started its runs."""
+    """The number of a trial that is RUNNING (number >= 1, so one has finished) and has started its runs."""
     import optuna
 
     t0 = time.time()
@@ -140,14 +140,14 @@ def _running_trial(proc, storage: str, folder, timeout: float) -> int:
         except Exception:  # the storage is not created yet
             trials = []
         for t in trials:
-            if t.state.name == "RUNNING" and t.number >= 2 and any((folder / f"{t.number:04d}").glob("runs/*")):
+            if t.state.name == "RUNNING" and t.number >= 1 and any((folder / f"{t.number:04d}").glob("runs/*")):
                 return t.number
         time.sleep(0.05)
-    raise AssertionError("no trial >= 2 started in time")
+    raise AssertionError("no trial >= 1 started in time")
 
 
 def test_killed_calibration_resumes_and_ends_where_a_straight_one_does(truth, tmp_path):
-    """SIGKILL while trial 3 runs (it stays RUNNING in the storage), rerun: the finished
+    """SIGKILL while a trial runs (it stays RUNNING in the storage), rerun: the finished
     trials are reused (no new runs for them), the interrupted trial is evaluated again under
     its own number, and every trial equals that of an uninterrupted calibration. A point
     outside the valid geometry is a failed trial, recorded and not fatal."""
@@ -157,7 +157,10 @@ def test_killed_calibration_resumes_and_ends_where_a_straight_one_does(truth, tm
         "    source: test range (a wall thicker than half the dome height is refused, a failed trial)\n"
         "    set: {probe: {bubbles.0.membrane.thickness: 'wall * stretch'}}\n"
     )
-    text = spec_text(targets_for(truth), trials=6, extra_param=bad)
+    # 12 increments: a trial's runs take seconds, so the kill finds one running
+    text = spec_text(targets_for(truth), trials=6, extra_param=bad).replace(
+        "startup_trials: 8", "startup_trials: 8\noverrides: [loading.increments=12]"
+    )
     spec = write_spec(tmp_path, text)
     cmd = [sys.executable, "-m", "tisim", "calibrate", str(spec), "-j", "1", "-o"]
     killed = tmp_path / "killed"

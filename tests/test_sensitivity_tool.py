@@ -78,7 +78,11 @@ def test_morris_ranks_factors_writes_outputs_and_reuses_points(tmp_path):
     assert point["failures"] == [] and point["wall_s"] > 0
     assert (out / "sensitivity_morris.png").stat().st_size > 0
     table = (out / "sensitivity_morris.md").read_text()
-    assert table.startswith("| output |") and "| F0 | 2 complete trajectories, 2-2 effects per factor |" in table and table in first.stdout
+    assert (
+        table.startswith("| output |")
+        and "| F0 | 2 complete trajectories, 2-2 effects per factor |" in table
+        and table in first.stdout
+    )
     assert first.stdout.count(" s\n") >= 8  # one line per point, with its wall time
 
     runs = sorted(out.rglob("summary.json"))

@@ -56,7 +56,7 @@ class FakeRuns:
     def __init__(self, k):
         self.k, self.calls, self.overrides = k, [], []
 
-    def __call__(self, cases, outdir, jobs=None, progress=None, force=False, workers=None):
+    def __call__(self, cases, outdir, jobs=None, progress=None, force=False, workers=None, scheduler=None):
         self.calls.append([float(c.params[0][1]) for c in cases])
         self.overrides += [c.overrides for c in cases]
         out = []
@@ -123,7 +123,7 @@ def test_search_increments_are_refused_where_the_end_state_depends_on_the_path(t
 
 def test_search_where_no_run_converges_says_so(monkeypatch, tmp_path):
     class Failing(FakeRuns):
-        def __call__(self, cases, outdir, jobs=None, progress=None, force=False, workers=None):
+        def __call__(self, cases, outdir, jobs=None, progress=None, force=False, workers=None, scheduler=None):
             out = super().__call__(cases, outdir, jobs, progress)
             for r in out:
                 r.summary["converged"] = False
@@ -141,7 +141,7 @@ def test_search_narrows_past_a_failed_run(monkeypatch, tmp_path):
     failed value and the best one and still converges to the tolerance."""
 
     class FailingNear(FakeRuns):
-        def __call__(self, cases, outdir, jobs=None, progress=None, force=False, workers=None):
+        def __call__(self, cases, outdir, jobs=None, progress=None, force=False, workers=None, scheduler=None):
             out = super().__call__(cases, outdir, jobs, progress)
             for r in out:
                 r.summary["converged"] = not (0.04 < float(r.case.params[0][1]) < 0.05)
