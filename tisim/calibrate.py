@@ -452,16 +452,16 @@ def _best(records: list[dict]) -> dict | None:
 # ----------------------------------------------------------------------------- outputs
 
 
-def _strict(o):
-    """JSON-ready: nan/inf -> None (strict JSON has no NaN)."""
+def strict_json(o):
+    """JSON-ready: nan/inf -> None (strict JSON has no NaN), numpy scalars -> Python."""
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
+        o = o.item()
     if isinstance(o, float):
         return o if math.isfinite(o) else None
     if isinstance(o, dict):
-        return {k: _strict(v) for k, v in o.items()}
+        return {k: strict_json(v) for k, v in o.items()}
     if isinstance(o, (list, tuple)):
-        return [_strict(v) for v in o]
-    if isinstance(o, (np.floating, np.integer)):
-        return _strict(o.item())
+        return [strict_json(v) for v in o]
     return o
 
 
@@ -493,7 +493,7 @@ def write_outputs(res: CalibrationResult) -> None:
         "confirm": res.confirm,
         "trials": res.trials,
     }
-    atomic_write_text(out / "calibrate.json", json.dumps(_strict(data), indent=2) + "\n")
+    atomic_write_text(out / "calibrate.json", json.dumps(strict_json(data), indent=2) + "\n")
     atomic_write_text(out / "calibrate.csv", _csv(spec, res.trials))
     if res.trials:
         plot_convergence(res.trials, out / "calibrate.png")

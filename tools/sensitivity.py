@@ -47,7 +47,7 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
-from tisim.calibrate import evaluate_point  # noqa: E402
+from tisim.calibrate import evaluate_point, strict_json  # noqa: E402
 from tisim.result import atomic_write_text  # noqa: E402
 from tisim.scene import SceneError, load_scene  # noqa: E402
 from tisim.sensitivity import (  # noqa: E402
@@ -151,19 +151,6 @@ def usable(spec: Spec, record: dict, name: str) -> float:
     return record["quantities"][name]
 
 
-def _strict(o):
-    """JSON-ready: nan/inf -> None (strict JSON has no NaN), numpy scalars -> Python."""
-    if isinstance(o, (np.floating, np.integer, np.bool_)):
-        o = o.item()
-    if isinstance(o, float):
-        return o if math.isfinite(o) else None
-    if isinstance(o, dict):
-        return {k: _strict(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_strict(v) for v in o]
-    return o
-
-
 def _fmt(values: dict) -> str:
     return ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in values.items())
 
@@ -174,7 +161,7 @@ def _stored(path: Path, values: dict, digest: str) -> dict | None:
         rec = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    if rec.get("spec_digest") != digest or rec.get("values") != json.loads(json.dumps(_strict(values))):
+    if rec.get("spec_digest") != digest or rec.get("values") != json.loads(json.dumps(strict_json(values))):
         return None
     rec["quantities"] = {k: float("nan") if v is None else float(v) for k, v in rec["quantities"].items()}
     return rec
@@ -209,7 +196,7 @@ def run_points(spec, points, factors, held, outdir: Path, jobs, scheduler, force
                     "runs": pr.runs,
                     "wall_s": pr.wall_s,
                 }
-                atomic_write_text(folder / "point.json", json.dumps(_strict(rec), indent=2) + "\n")
+                atomic_write_text(folder / "point.json", json.dumps(strict_json(rec), indent=2) + "\n")
             qtxt = ", ".join(f"{q} {v:.4g}" for q, v in rec["quantities"].items())
             state = "; FAILED: " + "; ".join(rec["failures"])[:300] if rec["failures"] else ""
             tag = "reused" if reused else f"{rec['wall_s']:.1f} s"
@@ -338,7 +325,7 @@ def main(argv=None) -> int:
         "indices": indices,
     }
     stem = f"sensitivity_{args.method}"
-    atomic_write_text(out / f"{stem}.json", json.dumps(_strict(data), indent=2) + "\n")
+    atomic_write_text(out / f"{stem}.json", json.dumps(strict_json(data), indent=2) + "\n")
     plot_indices(indices, out / f"{stem}.png", args.method, f"{spec.name}: {args.method}, {len(points)} points")
     table = markdown_table(indices, args.method, top=min(args.top, len(factors)))
     atomic_write_text(out / f"{stem}.md", table)
