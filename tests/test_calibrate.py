@@ -111,6 +111,7 @@ def test_calibration_recovers_two_known_parameters(truth, tmp_path):
     spec = write_spec(tmp_path, spec_text(targets_for(truth), trials=60))
     res = calibrate(spec, tmp_path / "out", jobs=2)
     b = res.best
+    print(f"recovered (trial {b['number']} of 60): {b['values']} against {TRUE}")  # shown with pytest -s
     assert b is not None and b["objective"] < 2.0, b
     assert abs(b["values"]["height"] / TRUE["height"] - 1) < 0.04, b["values"]
     assert abs(b["values"]["wall"] / TRUE["wall"] - 1) < 0.04, b["values"]
