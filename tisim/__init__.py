@@ -11,6 +11,8 @@ Python API (everything below is importable from `tisim`; heavy modules load on f
     tisim.minimize_stiffness(path, "gas.initial_pressure_ratio", 0, 0.8, "out/opt")
     tisim.simulate_vibration(tisim.load_scene("scenes/vibration_single.yaml"))  # -> VibrationResult
     tisim.reproduce_study("out/reproduce", quick=True)   # the study's runs, figures and report
+    tisim.reproduce_scene_sets("out/reproduce")          # literature and study-calibrated scenes side by side
+    tisim.run_calibration("scenes/calibration/study.yaml", "out/cal", jobs=2)  # -> CalibrationResult
 
 Errors: `SceneError` (bad input, one line naming file, key and expectation) and
 `NumericalFailure` (a run that cannot go on, with a diagnostic and a hint).
@@ -32,6 +34,9 @@ _LAZY = {
     "simulate_vibration": ("vibration", "simulate_vibration"),
     "VibrationResult": ("vibration", "VibrationResult"),
     "reproduce_study": ("reproduce", "reproduce"),
+    "reproduce_scene_sets": ("reproduce", "reproduce_all"),
+    "run_calibration": ("calibrate", "calibrate"),  # not `calibrate`: that name is the submodule
+    "CalibrationResult": ("calibrate", "CalibrationResult"),
 }
 
 

@@ -255,6 +255,10 @@ def target_errors(spec: Spec, quantities: dict) -> dict:
 
 @dataclass
 class CalibrationResult:
+    """A calibration's spec and folder, every finished trial (dicts: study, number, state, values,
+    quantities, errors, objective, failures, runs, wall_s), the best one, the confirmation rerun of
+    the best point (or None) and this invocation's wall time (s)."""
+
     spec: Spec
     outdir: Path
     trials: list  # dicts (see `_trial_record`), every study, by study then number
