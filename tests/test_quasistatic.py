@@ -13,7 +13,7 @@ COARSE = ["mesh.element_size=0.8e-3", "loading.increments=5"]
 
 def run(name, *overrides):
     result = tisim.simulate(tisim.load_scene(SCENES / f"{name}.yaml", COARSE + list(overrides)))
-    init_taichi("cpu", "f64", 2)  # leave the session's default runtime in place
+    init_taichi("cpu", "f64", 2)  # leave the test suite's default runtime in place
     return result
 
 

@@ -30,7 +30,7 @@ def run_dir(tmp_path_factory):
     """One quick single-bubble run (half model, 0.8 mm elements, 3 increments to 3 mm) written to a folder."""
     out = tmp_path_factory.mktemp("strain_measure")
     result = tisim.simulate(tisim.load_scene(SCENES / "single_bubble.yaml", QUICK))
-    init_taichi("cpu", "f64", 2)  # leave the session's default runtime in place
+    init_taichi("cpu", "f64", 2)  # leave the test suite's default runtime in place
     assert result.converged, result.failure
     result.write(out)
     return out
