@@ -18,6 +18,20 @@ from tisim.solver import Relaxation, configure_device, evaluate
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "scenes"
 
+# A rigid 8 mm probe pressed 1.5 mm into one dome (membrane and gas only: ~0.3 s a run): the cheap
+# scene of the calibration and sensitivity tests.
+PROBE_SCENE = """
+fingertip: null
+probe: {radius: 8.0e-3, center_x: 0.0}
+symmetry: half
+bubbles:
+  - {shape: dome, width: 10.0e-3, height: 3.5e-3, center_x: 0.0, base: seams,
+     membrane: {thickness: 0.3e-3, material: {model: mooney_rivlin, c10: 0.1e6, c01: 3.8e6}}}
+gas: {initial_pressure_ratio: 0.0}
+mesh: {element_size: 0.8e-3}
+loading: {max_displacement: 1.5e-3, increments: 3}
+"""
+
 
 @pytest.fixture(scope="session", autouse=True)
 def taichi_cpu():

@@ -18,19 +18,8 @@ from tisim.calibrate import best_scene_texts, calibrate, evaluate_point, pareto_
 from tisim.scene import SceneError, load_scene
 from tisim.studyspec import evaluate_expression, load_spec
 
-# A rigid 8 mm probe pressed 1.5 mm into one dome (membrane and gas only: ~0.3 s a run).
-PROBE_SCENE = """
-fingertip: null
-probe: {radius: 8.0e-3, center_x: 0.0}
-symmetry: half
-bubbles:
-  - {shape: dome, width: 10.0e-3, height: 3.5e-3, center_x: 0.0, base: seams,
-     membrane: {thickness: 0.3e-3, material: {model: mooney_rivlin, c10: 0.1e6, c01: 3.8e6}}}
-gas: {initial_pressure_ratio: 0.0}
-mesh: {element_size: 0.8e-3}
-loading: {max_displacement: 1.5e-3, increments: 3}
-solver: {threads: 1}
-"""
+from conftest import PROBE_SCENE
+
 TRUE = {"height": 3.5e-3, "wall": 0.3e-3}
 
 

@@ -7,21 +7,10 @@ import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import PROBE_SCENE, ROOT
+
 TOOL = ROOT / "tools" / "sensitivity.py"
 
-# A rigid 8 mm probe pressed 1.5 mm into one dome (membrane and gas only: ~0.3 s a run).
-PROBE_SCENE = """
-fingertip: null
-probe: {radius: 8.0e-3, center_x: 0.0}
-symmetry: half
-bubbles:
-  - {shape: dome, width: 10.0e-3, height: 3.5e-3, center_x: 0.0, base: seams,
-     membrane: {thickness: 0.3e-3, material: {model: mooney_rivlin, c10: 0.1e6, c01: 3.8e6}}}
-gas: {initial_pressure_ratio: 0.0}
-mesh: {element_size: 0.8e-3}
-loading: {max_displacement: 1.5e-3, increments: 3}
-"""
 
 SPEC = """
 name: probe_sensitivity
