@@ -86,3 +86,17 @@ def test_strain_maximum_is_max_abs_j_minus_1_with_its_sign(run_dir):
     assert got["abs"] == pytest.approx(np.abs(ev[idx]), rel=1e-12)
     assert got["value"] == pytest.approx(ev[idx], rel=1e-12)
     assert np.sign(got["value"]) == np.sign(ev[idx]) != 0
+
+
+def test_calibration_strain_at_force_interpolates_the_fields_linearly_in_the_load(run_dir):
+    """`tisim calibrate`'s strain_at_force quantity: max |J - 1| over the soft tissue of the fields
+    interpolated between the two increments that bracket the force (here between 1 and 2 mm)."""
+    from tisim.calibrate import strain_at_force
+
+    f = load_fields(run_dir)
+    force = 0.5 * (f.force[1] + f.force[2])
+    J = 0.5 * (f.frames_J[1] + f.frames_J[2])
+    soft = np.isin(f.elem_layer, SOFT_TISSUE)
+    assert strain_at_force(run_dir, force) == pytest.approx(np.max(np.abs(J[soft] - 1.0)), rel=1e-12)
+    with pytest.raises(ValueError, match="not bracketed"):
+        strain_at_force(run_dir, 10 * f.force[-1])
