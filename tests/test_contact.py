@@ -8,7 +8,8 @@ from conftest import SCENES, Harness, fd_gradient, solid_part
 from test_elements import mooney_rivlin_P11
 from tisim.kernels import diag as D
 from tisim.kernels import step as K
-from tisim.kernels.contact import FLAG_MEMBRANE, FLAG_SKIN, SEARCH_BOX
+from tisim.enums import FLAG_MEMBRANE, FLAG_SKIN
+from tisim.kernels.contact import SEARCH_BOX
 from tisim.mesh.block import block_boundary, block_mesh
 from tisim.model import assemble, build_model
 from tisim.scene import MooneyRivlin, load_scene

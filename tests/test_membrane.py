@@ -6,7 +6,7 @@ import pytest
 
 from conftest import Harness, fd_gradient
 from tisim.kernels import diag as D
-from tisim.kernels.membrane import GAS_ISENTROPIC, GAS_PRESCRIBED
+from tisim.enums import GAS_ISENTROPIC, GAS_PRESCRIBED
 from tisim.mesh.bubble import build_bubble_geometry
 from tisim.model import assemble
 from tisim.scene import load_scene

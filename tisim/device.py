@@ -21,7 +21,8 @@ from taichi.lang.util import to_numpy_type
 
 from .kernels import diag as D
 from .kernels import step as K
-from .kernels.contact import N_KINDS, n_boxes_of
+from .enums import N_KINDS
+from .kernels.contact import n_boxes_of
 from .kernels.solid import LANES
 from .model import Model
 from .runtime import register_array_owner

@@ -14,10 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .device import DeviceArrays
+from .enums import MODEL_MOONEY_RIVLIN, VISCO_INIT, VISCO_OFF, VISCO_STEP
 from .kernels import diag as D
 from .kernels import step as K
-from .kernels.constitutive import MODEL_MOONEY_RIVLIN
-from .kernels.solid import VISCO_INIT, VISCO_OFF, VISCO_STEP
 from .model import Model
 from .solver import NumericalFailure, check_threads, evaluate, stiffness_bound
 

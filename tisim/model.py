@@ -10,12 +10,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .kernels.constitutive import MODEL_COROTATIONAL, MODEL_MOONEY_RIVLIN
-from .kernels.contact import FLAG_MEMBRANE, FLAG_PLATE, FLAG_PROBE, FLAG_SKIN, FLAG_WALL
-from .kernels.diag import GROUP_BONE, GROUP_FREE, GROUP_SUPPORT, GROUP_SYMMETRY
-from .kernels.membrane import MIRROR_FIRST, MIRROR_LAST, MIRROR_NONE
+from .enums import (
+    FLAG_MEMBRANE,
+    FLAG_PLATE,
+    FLAG_PROBE,
+    FLAG_SKIN,
+    FLAG_WALL,
+    GROUP_BONE,
+    GROUP_FREE,
+    GROUP_SUPPORT,
+    GROUP_SYMMETRY,
+    MIRROR_FIRST,
+    MIRROR_LAST,
+    MIRROR_NONE,
+    MODEL_COROTATIONAL,
+    MODEL_MOONEY_RIVLIN,
+)
 from .mesh.bubble import BubbleGeometry, build_bubble_geometry
-from .mesh.fingertip import LAYER_NAMES, section_mesh
+from .mesh.fingertip import LAYER_NAMES
+from .mesh.section import section_mesh
 from .scene import LinearElastic, MooneyRivlin, Scene
 
 _CORNERS = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])

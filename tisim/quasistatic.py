@@ -18,8 +18,8 @@ from typing import Callable, Optional
 import numpy as np
 
 from .device import DeviceArrays
+from .enums import GAS_ISENTROPIC, GAS_PRESCRIBED
 from .kernels import diag as D
-from .kernels.membrane import GAS_ISENTROPIC, GAS_PRESCRIBED
 from .mesh.fingertip import SOFT_TISSUE
 from .model import Model, build_model
 from .placement import gap_to_membranes, probe_gap

@@ -218,6 +218,13 @@ class Fingertip:
         None, "cell tags of the groups in mesh_file (null: the file's group names, as in a gmsh .msh)"
     )
 
+    def tag_map(self) -> dict | None:
+        """`mesh_tags` as {group: cell tag} without unset groups, or None to use the mesh file's own
+        group names."""
+        if self.mesh_tags is None:
+            return None
+        return {k: v for k, v in dataclasses.asdict(self.mesh_tags).items() if v is not None}
+
 
 # ----------------------------------------------------------------------------- bubbles
 
@@ -730,14 +737,6 @@ def _resolve_mesh_file(scene: Scene, given: dict, ctx: str) -> Scene:
     return dataclasses.replace(scene, fingertip=dataclasses.replace(ft, mesh_file=str(path.resolve())))
 
 
-def mesh_tags(ft: Fingertip) -> dict | None:
-    """The fingertip's `mesh_tags` as {group: cell tag} without unset groups, or None to use
-    the mesh file's own group names."""
-    return (
-        None if ft.mesh_tags is None else {k: v for k, v in dataclasses.asdict(ft.mesh_tags).items() if v is not None}
-    )
-
-
 def check_geometry(scene: Scene) -> None:
     """Checks that need more than one key: feasible layer stack, bone inside, bubbles apart."""
     ctx = scene.source
@@ -846,8 +845,8 @@ def _check_meshable(scene: Scene) -> None:
     """Build the geometry: what the mesh builders (or an own mesh file) refuse is an input error,
     not a crash later."""
     from .mesh.bubble import build_bubble_geometry
-    from .mesh.fingertip import section_mesh
     from .mesh.imported import MeshFileError
+    from .mesh.section import section_mesh
 
     h, ft = scene.mesh.element_size, scene.fingertip
     if ft is not None:

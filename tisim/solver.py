@@ -27,10 +27,9 @@ import taichi as ti
 
 from .coarse import CoarseMassBound, hat_modes
 from .device import DeviceArrays
+from .enums import N_KINDS, VISCO_OFF
 from .kernels import diag as D
 from .kernels import step as K
-from .kernels.contact import N_KINDS
-from .kernels.solid import VISCO_OFF
 from .mesh.fingertip import LAYER_NAMES
 from .model import Model
 from .runtime import without_ir_optimisation

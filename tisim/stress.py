@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kernels.constitutive import MODEL_MOONEY_RIVLIN
+from .enums import MODEL_MOONEY_RIVLIN
 
 
 def _cof(F: np.ndarray) -> np.ndarray:

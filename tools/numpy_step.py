@@ -18,8 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tisim.kernels.contact import FLAG_MEMBRANE, FLAG_PLATE, FLAG_SKIN, FLAG_WALL
-from tisim.kernels.membrane import GAS_ISENTROPIC, MIRROR_FIRST, MIRROR_LAST
+from tisim.enums import FLAG_MEMBRANE, FLAG_PLATE, FLAG_SKIN, FLAG_WALL, GAS_ISENTROPIC, MIRROR_FIRST, MIRROR_LAST
 from tisim.stress import corotational_P, mooney_rivlin_P
 
 

@@ -9,9 +9,6 @@ lane, `tisim.kernels.solid`).
 
 import taichi as ti
 
-MODEL_MOONEY_RIVLIN = 0  # material_params row: [c10, c01, bulk K, 0]
-MODEL_COROTATIONAL = 1  # material_params row: [mu, lambda, 0, 0]
-
 
 @ti.func
 def inv_cbrt(j):

@@ -44,6 +44,19 @@ search over every segment, in the same order (bitwise), at ~1/5 of its pair test
 
 import taichi as ti
 
+from ..enums import (
+    FLAG_MEMBRANE,
+    FLAG_PLATE,
+    FLAG_PROBE,
+    FLAG_SKIN,
+    FLAG_WALL,
+    KIND_MEMBRANE,
+    KIND_PLATE,
+    KIND_PROBE,
+    KIND_SKIN,
+    KIND_WALL,
+)
+
 from .diag import (
     D_CONTACT_E,
     D_FINGER_FX,
@@ -57,9 +70,6 @@ from .diag import (
     D_REF2,
 )
 
-FLAG_PLATE, FLAG_WALL, FLAG_PROBE, FLAG_SKIN, FLAG_MEMBRANE = 1, 2, 4, 8, 16
-KIND_PLATE, KIND_WALL, KIND_PROBE, KIND_SKIN, KIND_MEMBRANE = 0, 1, 2, 3, 4
-N_KINDS = 5
 SEARCH_BOX = 16  # consecutive surface segments per bounding box of the contact search
 
 

@@ -15,10 +15,8 @@ the same step (no lag).
 
 import taichi as ti
 
+from ..enums import MIRROR_FIRST, MIRROR_LAST
 from .diag import D_BAD_CELL, D_GAS_E, D_REF2, D_SE
-
-GAS_PRESCRIBED = 0  # group_params row: [mode, p_ref (absolute), A_ref, dp prescribed]
-GAS_ISENTROPIC = 1
 
 
 @ti.func
@@ -128,9 +126,6 @@ def membrane_forces(
         slot_force[slot_base + 2 * s + 1] = -tension * e + fp
         diag[D_SE] += 0.5 * l0 * kt * (lam * lam + 1.0 / (lam * lam) - 2.0)
         diag[D_REF2] += 0.5 * (dp * length) ** 2
-
-
-MIRROR_NONE, MIRROR_FIRST, MIRROR_LAST = 0, 1, 2
 
 
 @ti.func

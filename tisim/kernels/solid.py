@@ -30,12 +30,11 @@ lanes repeat one of its elements (lane_elem = -1 - e): computed, never written.
 import taichi as ti
 from taichi.lang import impl
 
-from .constitutive import MODEL_MOONEY_RIVLIN, corotational, inv_cbrt, mooney_rivlin_isochoric
+from ..enums import MODEL_MOONEY_RIVLIN, VISCO_OFF, VISCO_STEP
+from .constitutive import corotational, inv_cbrt, mooney_rivlin_isochoric
 from .diag import P_BAD_ELEM, P_SE
 
 LANES = 4
-
-VISCO_OFF, VISCO_STEP, VISCO_INIT = 0, 1, 2
 
 
 @ti.func

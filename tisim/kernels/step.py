@@ -32,7 +32,8 @@ from . import diag as D
 from . import variant as V
 from .contact import contact_forces, contact_search, n_search_boxes, node_normals, search_boxes
 from .membrane import bending_forces, cell_areas, gas_pressures, membrane_forces, membrane_stiffness_bound
-from .solid import VISCO_INIT, VISCO_OFF, solid_forces, solid_stiffness_bound
+from ..enums import GROUP_BONE, GROUP_SUPPORT, VISCO_INIT, VISCO_OFF
+from .solid import solid_forces, solid_stiffness_bound
 
 nd = ti.types.ndarray()
 
@@ -330,7 +331,7 @@ def _node_sums(
         if iparams[I_BONE_RIGID] != 0:
             fy = 0.0
             for i in range(node_lo, node_hi):
-                if node_group[i] == D.GROUP_BONE:
+                if node_group[i] == GROUP_BONE:
                     fy += node_r[i][1]
             diag[part + D.P_BONE_FY] = fy
 
@@ -511,7 +512,7 @@ def _update_nodes(
             else:
                 v[k] = 0.0  # held, or moving with the plate (seams) or the rigid bone, vertically
                 if ti.static(dynamic and k == 1):
-                    v[k] = ti.select(grp == D.GROUP_SUPPORT, plate_v, ti.select(grp == D.GROUP_BONE, bone_v, 0.0))
+                    v[k] = ti.select(grp == GROUP_SUPPORT, plate_v, ti.select(grp == GROUP_BONE, bone_v, 0.0))
                 diag[part + D.P_REACT + 2 * grp + k] += -r[k]
                 ref2 += r[k] * r[k]
         u = node_u[i] + dt * v

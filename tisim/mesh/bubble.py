@@ -12,7 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scene import Bubble
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # the scene's types annotate; the scene imports the mesh builders (no cycle)
+    from ..scene import Bubble
 
 
 @dataclass(frozen=True)

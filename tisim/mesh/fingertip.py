@@ -15,7 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scene import Fingertip, mesh_tags
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # the scene's types annotate; the scene imports the mesh builders (no cycle)
+    from ..scene import Fingertip
 
 OUTER_SKIN, INNER_SKIN, SUBCUTANEOUS, NAIL = 0, 1, 2, 3
 LAYER_NAMES = ("outer_skin", "inner_skin", "subcutaneous", "nail")
@@ -159,16 +162,6 @@ def build_fingertip_mesh(ft: Fingertip, element_size: float, half: bool) -> Fing
         surface_closed=not half,
         symmetry_nodes=np.sort(sym).astype(np.int64),
     )
-
-
-def section_mesh(ft: Fingertip, element_size: float, half: bool) -> FingertipMesh:
-    """The fingertip section of a scene: read from `ft.mesh_file` when given (mesh/imported.py),
-    else the built-in O-grid. ValueError (MeshFileError for a bad file) if it cannot be meshed."""
-    if ft.mesh_file is not None:
-        from .imported import read_fingertip_mesh  # imported.py builds on this module
-
-        return read_fingertip_mesh(ft.mesh_file, ft.mesh_scale, half, ft.center_x, mesh_tags(ft))
-    return build_fingertip_mesh(ft, element_size, half)
 
 
 def _signed_quad_area(X: np.ndarray, quads: np.ndarray) -> np.ndarray:
