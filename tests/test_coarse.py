@@ -12,7 +12,7 @@ from test_masses import LE, MR, deformed, fd_tangent, node_bound
 from tisim.coarse import hat_modes
 from tisim.device import node_mode_tables
 from tisim.kernels import step as K
-from tisim.mesh.block import block_mesh
+from block_mesh import block_mesh
 from tisim.model import build_model
 from tisim.scene import load_scene
 

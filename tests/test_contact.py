@@ -10,7 +10,7 @@ from tisim.kernels import diag as D
 from tisim.kernels import step as K
 from tisim.enums import FLAG_MEMBRANE, FLAG_SKIN
 from tisim.kernels.contact import SEARCH_BOX
-from tisim.mesh.block import block_boundary, block_mesh
+from block_mesh import block_boundary, block_mesh
 from tisim.model import assemble, build_model
 from tisim.scene import MooneyRivlin, load_scene
 

@@ -12,7 +12,7 @@ import taichi as ti
 
 from conftest import block_model
 from tisim.device import _ALWAYS_F64, DeviceArrays, host_view
-from tisim.mesh.block import block_mesh
+from block_mesh import block_mesh
 from tisim.scene import MooneyRivlin
 
 TYPES = [
@@ -84,7 +84,7 @@ def test_reinitialising_taichi_releases_live_device_arrays_first():
         from conftest import block_model
         from test_device import _add_index
         from tisim.device import DeviceArrays
-        from tisim.mesh.block import block_mesh
+        from block_mesh import block_mesh
         from tisim.runtime import init_taichi
         from tisim.scene import MooneyRivlin
         X, quads = block_mesh(2e-3, 2e-3, 4, 4)

@@ -10,7 +10,7 @@ from conftest import Harness, block_model, fd_gradient
 from tisim.device import lane_layout
 from tisim.kernels import diag as D
 from tisim.kernels.solid import LANES
-from tisim.mesh.block import annulus_sector_mesh, block_boundary, block_mesh
+from block_mesh import annulus_sector_mesh, block_boundary, block_mesh
 
 from tisim.scene import LinearElastic, MooneyRivlin, load_scene
 

@@ -9,7 +9,7 @@ from conftest import SCENES, Harness, block_model
 from test_contact import H as H_PLATE
 from test_contact import block_on_plate
 from tisim.kernels import step as K
-from tisim.mesh.block import block_mesh
+from block_mesh import block_mesh
 from tisim.scene import LinearElastic, MooneyRivlin
 from tisim.solver import evaluate, stiffness_bound
 

@@ -1,4 +1,4 @@
-"""Simple structured quad meshes for verification: rectangular blocks and annular sectors."""
+"""Structured quad meshes for the verification tests (used by tests only): rectangular blocks and annular sectors."""
 
 from __future__ import annotations
 
