@@ -166,3 +166,31 @@ def test_connected_cells_share_one_pressure():
         nodes = model.bubble_nodes(i)
         R = np.linalg.norm(model.node_X[nodes] + u[nodes] - [x0, 20e-3], axis=1)
         np.testing.assert_allclose(R / r0, circle_stretch(lambda lam: dp[0], r0, len(nodes)), rtol=1e-9)
+
+
+@pytest.mark.parametrize("half", [False, True])
+def test_bending_energy_of_an_oval_mode_matches_the_ring_closed_form(half):
+    """Bending stiffness in absolute terms (the energy-gradient test above cannot see a common
+    factor): a circle of radius R0 deformed by the inextensible oval mode w = eps R0 cos 2 phi
+    (radial), v = -eps R0 sin(2 phi) / 2 (tangential) changes its curvature by 3 eps cos(2 phi) / R0,
+    so its bending energy is E_b = (D / 2) int dkappa^2 ds = 9 pi D eps^2 / (2 R0), with the wall's
+    D = mu t0^3 / 3 (plane strain, incompressible; mu = 2 (c10 + c01)) computed here from the
+    material. E_b is the difference of the elastic energies with and without hinges at the same
+    displacement (stretch cancels). Measured: 0.1 % below at 0.2 mm segments (tolerance 0.5 %); the half
+    model holds half the energy (its hinges on the symmetry line carry half the stiffness)."""
+    r0, h, eps = 5e-3, 0.2e-3, 1e-3
+    d_wall = 2 * (C10 + C01) * T0**3 / 3
+    energies = []
+    for bending in (True, False):
+        b = bubble(shape="circle", radius=r0, center=[0.0, 20e-3], membrane={"bending": bending})
+        model = loose_model([b], h, half=half)
+        hs = Harness(model)
+        set_gas(hs, GAS_PRESCRIBED)
+        rel = model.node_X - [0.0, 20e-3]
+        phi = np.arctan2(rel[:, 1], rel[:, 0])
+        radial = np.stack([np.cos(phi), np.sin(phi)], 1)
+        tangent = np.stack([-np.sin(phi), np.cos(phi)], 1)
+        u = eps * r0 * (np.cos(2 * phi)[:, None] * radial - 0.5 * np.sin(2 * phi)[:, None] * tangent)
+        energies.append(hs.residual(u)[1][D.D_SE])
+    exact = 9 * np.pi * d_wall * eps**2 / (2 * r0) * (0.5 if half else 1.0)
+    assert energies[0] - energies[1] == pytest.approx(exact, rel=0.005)
