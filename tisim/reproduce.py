@@ -15,7 +15,9 @@
    below it, or a search run, is rerun with the curves' increment size) for
    dp0 = 0, the study's minimum-stiffness pressure and ours;
 4. writes the figures, `reproduction.json` (every number) and `report.md` (one
-   row per claim of the study, with its value, ours and a verdict).
+   row per claim of the study, with its value, ours and a verdict). The setups, scene
+   sets, claims and verdict rules are data: scenes/reproduction/study_claims.yaml
+   (`tisim.claims`).
 
 Both configurations run as half models (the single bubble is centred on the
 symmetry line; the full model gives the same force within 0.04 %, see
@@ -24,7 +26,6 @@ tests/test_scenarios.py). `--quick` uses 0.8 mm elements and 0.5 mm increments.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import time
@@ -41,6 +42,7 @@ from .curves import displacement_at_force, secant_stiffness
 from .mesh.fingertip import INNER_SKIN, LAYER_NAMES, OUTER_SKIN, SOFT_TISSUE
 from .optimize import minimize_stiffness
 from .result import Fields, atomic_write_text, load_fields
+from .claims import BONE_ZONE, SceneSet, Setup, claims, default_study, prediction_counts
 from .scene import SceneError, load_scene
 from .sweep import Case, CaseResult, Workers, case_reporter, run_cases
 
@@ -49,52 +51,11 @@ class ReproductionError(RuntimeError):
     """A run the comparison needs did not converge (its summary.json says why)."""
 
 
-REFERENCE_FORCE = 104.0  # N/m: the study's reference load (its Figs. 5, 6)
+STUDY = default_study()  # scenes/reproduction/study_claims.yaml: setups, scene sets, claims
+REFERENCE_FORCE = STUDY.reference_force  # N/m
+SETUPS = STUDY.setups  # Setup: the literature scene files
+SCENE_SETS = STUDY.scene_sets
 PRESSURE_KEY = "gas.initial_pressure_ratio"
-
-
-@dataclass(frozen=True)
-class Setup:
-    name: str
-    scene_file: str
-    pressures: tuple  # the study's dp0 / p_at
-    study_min: float  # the study's minimum-stiffness dp0 / p_at
-
-
-SETUPS = (
-    Setup("single", "single_bubble.yaml", (0.0, 0.1, 0.3, 0.5, 0.7), 0.3),
-    Setup("double", "double_bubble.yaml", (0.0, 0.05, 0.1, 0.3, 0.5), 0.05),
-)
-
-
-@dataclass(frozen=True)
-class SceneSet:
-    """The pair of scenes (single, double) the study is compared with, and the claims fitted
-    in it (calibrated: not predictions)."""
-
-    name: str
-    title: str
-    scene_files: tuple  # (single, double)
-    calibrated: frozenset  # claim ids
-
-    def setups(self) -> tuple:
-        return tuple(dataclasses.replace(s, scene_file=f) for s, f in zip(SETUPS, self.scene_files))
-
-
-SCENE_SETS = (
-    SceneSet(
-        "literature",
-        "literature default",
-        ("single_bubble.yaml", "double_bubble.yaml"),
-        frozenset({"force_single_0.3"}),
-    ),
-    SceneSet(
-        "calibrated",
-        "study-calibrated",
-        ("study_single.yaml", "study_double.yaml"),
-        frozenset({"force_single_0.3", "min_pressure_single", "min_pressure_double"}),
-    ),
-)
 
 
 @dataclass(frozen=True)
@@ -385,9 +346,6 @@ def _reference_states(s: Setup, opt, family, runs: _Runs) -> list[ReferenceState
 # ----------------------------------------------------------------------------- measures
 
 
-BONE_ZONE = 1.0e-3  # m: the study reports a strain peak at the bone interface and one inside the tissue
-
-
 def strain_maximum(st: ReferenceState, min_bone_distance: float = 0.0) -> dict:
     """Largest |J - 1| in the soft tissue among elements whose centre lies at least
     `min_bone_distance` from the bone: value, layer, depth below the surface, and the
@@ -510,247 +468,6 @@ def _collect(res, family, optimum, states, wall, setups=SETUPS, scene_set=SCENE_
     return data
 
 
-def _state(data, setup, p) -> dict:
-    for st in data["reference_states"]:
-        if st["setup"] == setup and abs(st["initial_pressure_ratio"] - p) < 1e-9:
-            return st
-    raise KeyError((setup, p))
-
-
-def _eps(data, setup, p) -> float:
-    return _state(data, setup, p)["volumetric_strain_max"]["abs"]
-
-
-def _ratio_verdict(ours: float, study: float) -> str:
-    """agree: within 25 % of the study's value; partly: on the same side of 1 (the
-    study's 'about 50 %' claims say 'smaller') or within 50 % for 'about equal'."""
-    if abs(ours / study - 1) <= 0.25:
-        return "agree"
-    if study < 1 and ours < 1:
-        return "partly"
-    if study == 1 and abs(ours - 1) <= 0.5:
-        return "partly"
-    return "disagree"
-
-
-def _ratio_claim(cid: str, text: str, study: float, ours: float, ours_text: str, why: str) -> dict:
-    v = _ratio_verdict(ours, study)
-    return {
-        "id": cid,
-        "claim": text,
-        "study": f"{study:g}",
-        "ours": ours_text,
-        "verdict": v,
-        "explanation": "" if v == "agree" else why,
-    }
-
-
-def claims(data, calibrated=frozenset({"force_single_0.3"})) -> list[dict]:
-    """One row per claim of the study (notes: 'Reported results to compare with'); the rows in
-    `calibrated` are marked: the scene set was fitted to them, they are not predictions."""
-    rows = _claim_rows(data)
-    for r in rows:
-        if r["id"] in calibrated and "calibrated" not in r["verdict"]:
-            r["verdict"] += " (calibrated)"
-            r["explanation"] = "calibrated against this number (scenes/calibration/study.yaml); not a prediction" + (
-                ""
-                if r["verdict"].startswith("agree")
-                else "; no point within the bounds reached it with the other "
-                "targets (docs/reproduction.md, the Pareto front)"
-            )
-    return rows
-
-
-def prediction_counts(rows: list[dict]) -> dict:
-    """agree / partly / disagree among the rows that are predictions (not calibrated)."""
-    pred = [r["verdict"] for r in rows if "calibrated" not in r["verdict"]]
-    return {v: pred.count(v) for v in ("agree", "partly", "disagree")} | {"predictions": len(pred)}
-
-
-def _claim_rows(data) -> list[dict]:
-    rows = []
-    S, D = data["setups"]["single"], data["setups"]["double"]
-    for name, s in (("single", S), ("double", D)):
-        o = s["optimize"]
-        study = s["study_minimum"]
-        ps = s["study_pressures"]
-        i = ps.index(study)
-        grid_res = min(abs(ps[j] - study) for j in (i - 1, i + 1) if 0 <= j < len(ps)) / 2
-        a, c = o["bracket"]
-        k_study = next(e["stiffness_N_per_m2"] for e in o["evaluations"] if abs(e["value"] - study) < 1e-9)
-        excess = k_study / o["best_stiffness_N_per_m2"] - 1
-        if a - grid_res - 1e-9 <= study <= c + grid_res + 1e-9:  # 1e-9: bracket ends are sums of floats
-            verdict = "agree"
-        elif excess <= 0.02:
-            verdict = "partly"
-        else:
-            verdict = "disagree"
-        trend = "rises monotonically with dp0" if o["unimodal"] and o["best_value"] == 0.0 else "is not minimal there"
-        rows.append(
-            {
-                "id": f"min_pressure_{name}",
-                "claim": f"contact stiffness is lowest at dp0/p_at = {study:g} ({name})",
-                "study": f"{study:g}",
-                "ours": f"{o['best_value']:.3g} (bracket {a:.3g}-{c:.3g}); "
-                f"stiffness at {study:g} is {excess:+.1%} above it",
-                "verdict": verdict,
-                "explanation": ""
-                if verdict == "agree"
-                else (
-                    f"our secant stiffness {trend}: with the base seams held the dome keeps its shape at dp0 = 0 "
-                    "(wall bending) and the finger reaches neither the plate nor a collapsed wall within 3 mm "
-                    f"(lowest skin point {s['curves'][0]['skin_plate_clearance_at_3mm_mm']:.2f} mm above the plate "
-                    "at dp0 = 0), so the gas stiffness gamma p / V, which grows with p, governs; the base "
-                    "condition decides this (docs/reproduction.md, sensitivity)"
-                ),
-            }
-        )
-    f03 = _curve(S, 0.3)["force_at_3mm_N_per_m"]
-    rows.append(
-        {
-            "id": "force_single_0.3",
-            "claim": "single bubble, dp0 = 0.3 p_at: F = 104 N/m at d = 3 mm",
-            "study": "104 N/m",
-            "ours": f"{f03:.1f} N/m",
-            "verdict": "agree (calibrated)" if abs(f03 / 104 - 1) <= 0.03 else "disagree",
-            "explanation": "the subcutaneous constants were calibrated to this number; it is not a prediction",
-        }
-    )
-    ratio_study = _eps(data, "double", 0.05) / _eps(data, "single", 0.3)
-    ratio_own = _eps(data, "double", D["optimize"]["best_value"]) / _eps(data, "single", S["optimize"]["best_value"])
-    ratio_zero = _eps(data, "double", 0.0) / _eps(data, "single", 0.0)
-    rows.append(
-        _ratio_claim(
-            "strain_double_over_single",
-            "at F = 104 N/m the max volumetric tissue strain of double contact is about 50 % of single",
-            0.5,
-            ratio_study,
-            f"{ratio_study:.2f} at the study's pressures (0.05 / 0.3); {ratio_own:.2f} at our minimum-stiffness "
-            f"pressures; {ratio_zero:.2f} at dp0 = 0",
-            "double contact lowers the strain in our model too, but less: the finger sinks between the two cells "
-            f"(skin {_clearance(D, 0.05):.2f} mm above the plate at 3 mm against {_clearance(S, 0.3):.2f} mm "
-            "for the single), so the tissue under the bone is still squeezed; the cell pitch the study does "
-            "not give sets how much",
-        )
-    )
-    r_single = _eps(data, "single", 0.0) / _eps(data, "single", 0.3)
-    rows.append(
-        _ratio_claim(
-            "strain_single_zero_over_0.3",
-            "single: max volumetric strain at dp0 = 0 is about 50 % of that at 0.3 p_at (same force)",
-            0.5,
-            r_single,
-            f"{r_single:.2f}",
-            "at equal force the strain follows the contact pressure; our 0.3 mm polyurethane wall "
-            f"(C01 = 3.8 MPa) grows only {_area_growth(S, 0.3):+.1%} in area when inflated to 0.3 p_at, so "
-            "the bubble's shape and the contact patch barely change with dp0; a halving needs the much larger "
-            "shape change of the study's Fig. 3",
-        )
-    )
-    r_double = _eps(data, "double", 0.0) / _eps(data, "double", 0.05)
-    rows.append(
-        _ratio_claim(
-            "strain_double_zero_over_0.05",
-            "double: max volumetric strain about the same at dp0 = 0 and 0.05 p_at",
-            1.0,
-            r_double,
-            f"{r_double:.2f}",
-            "the two pressures change the bubble shape and hence the contact patch differently in our model",
-        )
-    )
-    near_bone = [
-        st["volumetric_strain_max"]["distance_to_bone_mm"] * 1e-3 < BONE_ZONE for st in data["reference_states"]
-    ]
-    v = "agree" if all(near_bone) else ("partly" if any(near_bone) else "disagree")
-    rows.append(
-        {
-            "id": "strain_peak_bone",
-            "claim": "one volumetric strain maximum lies close to the bone-tissue interface",
-            "study": "at the bone interface",
-            "ours": f"the global maximum lies within {BONE_ZONE * 1e3:g} mm of the bone in {sum(near_bone)} of "
-            f"{len(near_bone)} states",
-            "verdict": v,
-            "explanation": "" if v == "agree" else "the bone-interface peak is not the largest in every state",
-        }
-    )
-    for name, where, lo, hi in (
-        ("single", "centre of the subcutaneous tissue", 0.25, 0.75),
-        ("double", "skin / subcutaneous junction", -1.0, 0.25),
-    ):
-        locs = [
-            st["volumetric_strain_interior_max"] | {"p": st["initial_pressure_ratio"]}
-            for st in data["reference_states"]
-            if st["setup"] == name
-        ]
-        txt = "; ".join(
-            f"dp0 {e['p']:.3g}: {e['layer']}, depth {e['depth_mm']:.2f} mm, position {e['position_skin0_bone1']:.2f}"
-            for e in locs
-        )
-        inside = [e["layer"] in ("inner_skin", "subcutaneous") and lo <= e["position_skin0_bone1"] <= hi for e in locs]
-        v = "agree" if all(inside) else ("partly" if any(inside) else "disagree")
-        rows.append(
-            {
-                "id": f"strain_location_{name}",
-                "claim": f"{name}: the interior volumetric strain maximum lies near the {where}",
-                "study": where,
-                "ours": txt + f" (interior: > {BONE_ZONE * 1e3:g} mm from the bone; position 0 skin junction, 1 bone)",
-                "verdict": v,
-                "explanation": ""
-                if v == "agree"
-                else (
-                    "the interior peak sits under the centre of the contact, at a depth set by the contact width "
-                    "against the tissue thickness, which depend on the bubble and finger geometry "
-                    "the study does not give"
-                ),
-            }
-        )
-    on_skin = [st["displacement"]["relative_max_on_skin_surface"] for st in data["reference_states"]]
-    v = "agree" if all(on_skin) else ("partly" if any(on_skin) else "disagree")
-    rows.append(
-        {
-            "id": "displacement_location",
-            "claim": "maximal displacements at the bubble-skin contact interface",
-            "study": "contact interface",
-            "ours": "the vertical displacement relative to the bone is largest on the skin surface "
-            f"in {sum(on_skin)} of "
-            f"{len(on_skin)} states",
-            "verdict": v,
-            "explanation": ""
-            if v == "agree"
-            else "the bone carries the prescribed displacement; relative to it the skin at the contact moves most",
-        }
-    )
-    growth = []
-    for name, s in (("single", S), ("double", D)):
-        a = [c["inflated_area_m2"][0] / c["initial_area_m2"][0] for c in s["curves"]]
-        growth.append((name, a))
-    mono = all(np.all(np.diff(a) > 0) for _, a in growth)
-    rows.append(
-        {
-            "id": "inflation_volume",
-            "claim": "inflation raises the bubble volume (Fig. 3)",
-            "study": "volume grows with dp0",
-            "ours": "; ".join(f"{n}: area x{a[-1]:.3f} at the highest dp0" for n, a in growth),
-            "verdict": "agree" if mono else "disagree",
-            "explanation": "" if mono else "area does not grow monotonically with dp0",
-        }
-    )
-    return rows
-
-
-def _curve(setup: dict, p: float) -> dict:
-    return next(c for c in setup["curves"] if abs(c["initial_pressure_ratio"] - p) < 1e-9)
-
-
-def _clearance(setup: dict, p: float) -> float:
-    return _curve(setup, p)["skin_plate_clearance_at_3mm_mm"]
-
-
-def _area_growth(setup: dict, p: float) -> float:
-    c = _curve(setup, p)
-    return c["inflated_area_m2"][0] / c["initial_area_m2"][0] - 1.0
-
-
 def report_markdown(data) -> str:
     """report.md from the reproduction record (`reproduction.json`'s data): the study's claims with our values
     and verdicts, stiffness against pressure, the optimum searches, the peak volumetric strains, the figures."""
@@ -775,9 +492,7 @@ def report_markdown(data) -> str:
         lines.append(f"| {c['claim']} | {c['study']} | {c['ours']} | **{c['verdict']}** | {c['explanation']} |")
     lines += [
         "",
-        "Verdict rules: a pressure agrees when the study's value lies in our bracket widened by half the study's own "
-        "pressure spacing there, and partly when our stiffness at the study's pressure is within 2 % of our minimum; "
-        "a ratio agrees within 25 % of the study's value, partly when it points the same way.",
+        STUDY.verdict_rules,
         "",
         "## Stiffness against initial pressure",
         "",
