@@ -11,7 +11,8 @@ import pytest
 from tisim.model import build_model
 from tisim.quasistatic import simulate
 from tisim.scene import load_scene
-from tisim.stress import element_stresses, mooney_rivlin_P, mooney_rivlin_sigma33
+from tisim.materials import mooney_rivlin
+from tisim.stress import element_stresses
 
 from conftest import SCENES
 
@@ -48,11 +49,11 @@ def test_mooney_rivlin_cauchy_stress_matches_the_3d_energy(F2):
     of the 3-D energy with F33 = 1 (central differences) to 1e-6 relative."""
     F = np.array(F2)
     ref = _cauchy_fd(F)
-    P, _ = mooney_rivlin_P(F, C10, C01)
+    P, _, s33 = mooney_rivlin.stress(F - np.eye(2), np.array([C10, C01, 0.0, 0.0]))
     sig = P @ F.T / np.linalg.det(F)
     scale = np.abs(ref).max()
     assert np.allclose(sig, ref[:2, :2], atol=1e-6 * scale)
-    assert abs(mooney_rivlin_sigma33(F, C10, C01) - ref[2, 2]) < 1e-6 * scale
+    assert abs(s33 - ref[2, 2]) < 1e-6 * scale
 
 
 @pytest.fixture(scope="module")

@@ -23,7 +23,7 @@ from .kernels import diag as D
 from .kernels import step as K
 from .enums import N_KINDS
 from .kernels.contact import n_boxes_of
-from .kernels.solid import LANES
+from .kernels.solid import LANES, law_mask
 from .model import Model
 from .runtime import register_array_owner
 
@@ -105,12 +105,13 @@ def host_view(arr: ti.Ndarray) -> np.ndarray | None:
     return np.frombuffer(buf, dtype=dtype).reshape(shape)
 
 
-def lane_layout(model: Model) -> dict:
+def lane_layout(model: Model, material_params: np.ndarray | None = None) -> dict:
     """The solid elements as the kernels take them (`kernels.solid`): grouped by law into blocks
     of LANES, lane_elem[b, l] the element in lane l of block b (-1 - e in a block's spare lanes,
     which repeat its last element), block_model[b] the block's law, and each per-element array
     with the lanes as its last axis (lane_grad[b, g, a, j, l] = elem_grad[e, g, a, j], ...;
-    lane_params: the material's first three parameters)."""
+    lane_params: the material's first three parameters, from `material_params` (M, 4) when given,
+    else the model's)."""
     law = model.material_model[model.elem_material]
     lane_elem, block_model = [np.zeros((0, LANES), np.int64)], [np.zeros(0, np.int64)]
     for m in np.unique(law):
@@ -132,7 +133,9 @@ def lane_layout(model: Model) -> dict:
         "lane_weight": lanes(model.elem_weight),
         "lane_dX": lanes(model.elem_dX),
         "lane_area0": lanes(model.elem_area0),
-        "lane_params": lanes(model.material_params[model.elem_material][:, :3]),
+        "lane_params": lanes(
+            (model.material_params if material_params is None else material_params)[model.elem_material][:, :3]
+        ),
     }
 
 
@@ -200,6 +203,8 @@ class DeviceArrays:
             self.put(name, getattr(model, name))
         for name, value in lane_layout(model).items():
             self.put(name, value)
+        # the laws whose code the solid kernels compile in (`kernels.solid.law_mask`)
+        self.laws = law_mask(np.unique(self.get("block_model")) if model.n_elems else [])
         n, e, c, p = model.n_nodes, model.n_elems, model.n_cells, len(model.slave_node)
         for name in ("node_u", "node_v", "node_r", "node_r_prev", "node_inv_mass"):
             self.put(name, np.zeros((n, 2)))
@@ -262,6 +267,11 @@ class DeviceArrays:
         self.put("visc_coeff", np.asarray(coeff).reshape(-1, 2))
         self.put("elem_visc_S", np.zeros((e, 4, 3)))
         self.put("elem_visc_Q", np.zeros((e, 4, t, 3)))
+
+    def put_material_params(self, material_params: np.ndarray) -> None:
+        """Material rows (M, 4) for the kernels (their lanes' `lane_params`): e.g. the instantaneous
+        moduli of viscoelastic laws for the stable step; the model's rows again to go back."""
+        self.put("lane_params", lane_layout(self.model, material_params)["lane_params"])
 
     def put_modes(self, start: np.ndarray, dof: np.ndarray, weight: np.ndarray) -> None:
         """Coarse modes of the relaxation (`tisim.coarse`) as CSR entries: mode j moves dof

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .device import DeviceArrays
-from .enums import MODEL_MOONEY_RIVLIN, VISCO_INIT, VISCO_OFF, VISCO_STEP
+from .enums import VISCO_INIT, VISCO_OFF, VISCO_STEP
+from .materials import LAWS
 from .kernels import diag as D
 from .kernels import step as K
 from .model import Model
@@ -40,14 +41,26 @@ def wave_speed_step(model: Model, prony_factor: float) -> float:
     step used is the Gershgorin bound, which also covers membranes, bending, gas and contact."""
     if not model.n_elems:
         return math.inf
-    prm = model.material_params[model.elem_material]
-    mr = model.material_model[model.elem_material] == MODEL_MOONEY_RIVLIN
-    mu = np.where(mr, 2.0 * (prm[:, 0] + prm[:, 1]) * prony_factor, prm[:, 0])
-    modulus = np.where(mr, prm[:, 2] + 4.0 * mu / 3.0, prm[:, 1] + 2.0 * prm[:, 0])
+    params = instantaneous_params(model, prony_factor)[model.elem_material]
+    law = model.material_model[model.elem_material]
+    modulus = np.zeros(model.n_elems)
+    for i, spec in enumerate(LAWS):
+        modulus[law == i] = spec.wave_modulus(params[law == i])
     c = np.sqrt(modulus / model.elem_density)
     d1 = np.linalg.norm(model.elem_dX[:, 2], axis=1)
     d2 = np.linalg.norm(model.elem_dX[:, 3] - model.elem_dX[:, 1], axis=1)
     return float(np.min(model.elem_area0 / np.maximum(d1, d2) / c))
+
+
+def instantaneous_params(model: Model, prony_factor: float) -> np.ndarray:
+    """The material rows with the split laws' shear moduli raised by the Prony factor 1 + sum g_i
+    (the instantaneous response, which sets the stable step)."""
+    out = model.material_params.copy()
+    for i, spec in enumerate(LAWS):
+        sel = model.material_model == i
+        if spec.SPLIT:
+            out[sel] = spec.scale_shear(out[sel], prony_factor)
+    return out
 
 
 @dataclass(frozen=True)
@@ -80,10 +93,7 @@ def stable_step(
     bending, gas and contact penalty included); with stiffness damping beta,
     dt_crit = (2 / omega_max) (sqrt(1 + xi^2) - xi), xi = beta omega_max / 2."""
     factor = 1.0 + sum(t.g for t in vib.damping.prony)
-    params = model.material_params.copy()
-    mr = model.material_model == MODEL_MOONEY_RIVLIN
-    params[mr, :2] *= factor
-    dev.put("material_params", params)
+    dev.put("material_params", instantaneous_params(model, factor))
     evaluate(dev)
     stiffness_bound(dev)
     dev.put("material_params", model.material_params)

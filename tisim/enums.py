@@ -1,12 +1,9 @@
 """Integer ids shared by the NumPy side (scene, mesh, model, result) and the Taichi kernels.
 
 This module imports nothing, so that model building, results and figures never import Taichi;
-the kernels read the same values as compile-time constants.
+the kernels read the same values as compile-time constants. (Material law ids are the
+indices of `tisim.materials.LAWS`.)
 """
-
-# Constitutive laws of the solid elements (`model.Model.solid_material` row layout)
-MODEL_MOONEY_RIVLIN = 0  # material_params row: [c10, c01, bulk K, 0]
-MODEL_COROTATIONAL = 1  # material_params row: [mu, lambda, 0, 0]
 
 # Node groups: which boundary condition moves a node (`model.Model.node_group`)
 GROUP_FREE, GROUP_BONE, GROUP_SUPPORT, GROUP_SYMMETRY = 0, 1, 2, 3

@@ -23,13 +23,12 @@ from .enums import (
     MIRROR_FIRST,
     MIRROR_LAST,
     MIRROR_NONE,
-    MODEL_COROTATIONAL,
-    MODEL_MOONEY_RIVLIN,
 )
 from .mesh.bubble import BubbleGeometry, build_bubble_geometry
 from .mesh.fingertip import LAYER_NAMES
 from .mesh.section import section_mesh
-from .scene import LinearElastic, MooneyRivlin, Scene
+from .materials import law_id
+from .scene import Scene
 
 _CORNERS = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
 _GAUSS = _CORNERS / np.sqrt(3.0)
@@ -51,7 +50,7 @@ class Model:
     elem_dX: np.ndarray  # (E, 4, 2) m: corner a minus corner 0, reference
     elem_area0: np.ndarray  # (E,) m^2: reference area
     elem_density: np.ndarray  # (E,) kg/m^3: mass density (dynamics)
-    material_model: np.ndarray  # (M,) int: MODEL_MOONEY_RIVLIN or MODEL_COROTATIONAL
+    material_model: np.ndarray  # (M,) int: the law's id (`tisim.materials.LAWS` index)
     material_params: np.ndarray  # (M, 4): [c10, c01, K, 0] Pa or [mu, lambda, 0, 0] Pa
     # membranes
     seg_nodes: np.ndarray  # (S, 2) int: membrane segments, counter-clockwise
@@ -130,7 +129,7 @@ class SolidPart:
     node_X: np.ndarray  # (N, 2) m
     elem_nodes: np.ndarray  # (E, 4) int, counter-clockwise
     elem_layer: np.ndarray  # (E,) int: index into `materials`
-    materials: tuple  # MooneyRivlin / LinearElastic per layer id
+    materials: tuple  # material block (`tisim.materials`) per layer id
     node_fixed: np.ndarray  # (N, 2) bool
     node_group: np.ndarray  # (N,) int: GROUP_*
     surface_nodes: np.ndarray  # outer surface chain, counter-clockwise
@@ -167,11 +166,7 @@ def fingertip_part(ft, element_size: float, half: bool, bottom: float) -> SolidP
 
 
 def _material_row(mat) -> tuple[int, list[float]]:
-    if isinstance(mat, MooneyRivlin):
-        return MODEL_MOONEY_RIVLIN, [mat.c10, mat.c01, mat.bulk, 0.0]
-    if isinstance(mat, LinearElastic):
-        return MODEL_COROTATIONAL, [mat.shear_modulus, mat.lame_lambda, 0.0, 0.0]
-    raise TypeError(mat)
+    return law_id(mat), mat.row()
 
 
 def element_geometry(X: np.ndarray, quads: np.ndarray):
@@ -199,13 +194,6 @@ def turning_angle(xa, xb, xc):
     """Signed angle (rad, counter-clockwise positive) from segment xa->xb to xb->xc, for (..., 2) arrays."""
     e1, e2 = xb - xa, xc - xb
     return np.arctan2(e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0], np.sum(e1 * e2, axis=-1))
-
-
-def _plane_strain_modulus(mat) -> float:
-    if isinstance(mat, MooneyRivlin):
-        mu, k = mat.shear_modulus, mat.bulk
-        return mu + k + mu / 3.0  # lambda + 2 mu
-    return mat.lame_lambda + 2.0 * mat.shear_modulus
 
 
 def build_model(scene: Scene) -> Model:
@@ -261,7 +249,7 @@ def assemble(
         elem_layer = np.zeros(0, np.int64)
         grad, weight, dX, area0 = np.zeros((0, 4, 4, 2)), np.zeros((0, 4)), np.zeros((0, 4, 2)), np.zeros(0)
     if not mats_model:
-        mats_model, mats_params = [MODEL_MOONEY_RIVLIN], [[0.0, 0.0, 0.0, 0.0]]
+        mats_model, mats_params = [0], [[0.0, 0.0, 0.0, 0.0]]  # no solids: a placeholder row
 
     # --- bubbles
     starts, seg_nodes, seg_l0, seg_kt, seg_cell, seg_rho_t = [], [], [], [], [], []
@@ -373,7 +361,7 @@ def assemble(
     moduli = [4.0 * b.membrane.material.shear_modulus for _, b in bubbles]
     if solid is not None and len(solid.surface_nodes):
         outer = solid.materials[int(np.bincount(elem_layer[np.isin(elem_nodes, solid.surface_nodes).any(1)]).argmax())]
-        moduli.append(_plane_strain_modulus(outer))
+        moduli.append(outer.plane_strain_modulus)
     penalty = penalty_scale * max(moduli + [1.0]) / h
 
     # --- gather lists: every element corner, segment end and hinge node owns one force slot

@@ -19,6 +19,10 @@ from typing import Any, Literal, Optional, Union
 
 import yaml
 
+from .fields import param as _f
+from .fields import spec
+from .materials import MATERIAL_MODELS, LinearElastic, Material, MooneyRivlin, Ogden  # noqa: F401 (re-exported)
+
 
 class SceneError(ValueError):
     """Invalid scene input. The message is one line: `file: key.path: problem`; control and
@@ -31,100 +35,11 @@ class SceneError(ValueError):
 _LINE_BREAKING = re.compile("[\x00-\x1f\x7f\x85\u2028\u2029]")
 
 
-def spec(
-    doc: str,
-    unit: str = "",
-    lo: float | None = None,
-    hi: float | None = None,
-    lo_open: bool = False,
-    hi_open: bool = False,
-) -> dict:
-    """Field metadata: description, SI unit and optional bounds (open or closed), read by the
-    validator and the JSON schema."""
-    return {"doc": doc, "unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open}
-
-
-def _f(default, doc, unit="", **bounds):
-    """A scalar field with metadata; `default=...` (Ellipsis) means required."""
-    if default is ...:
-        return field(metadata=spec(doc, unit, **bounds))
-    if isinstance(default, (list, dict)):
-        return field(default_factory=lambda d=default: copy.deepcopy(d), metadata=spec(doc, unit, **bounds))
-    return field(default=default, metadata=spec(doc, unit, **bounds))
-
-
 def _sub(cls, doc):
     return field(default_factory=cls, metadata=spec(doc))
 
 
 # ----------------------------------------------------------------------------- materials
-
-
-@dataclass(frozen=True, kw_only=True)
-class MooneyRivlin:
-    """Compressible two-term Mooney-Rivlin with isochoric split (plane strain, F33 = 1):
-    W = c10 (I1bar - 3) + c01 (I2bar - 3) + K/2 (J - 1)^2.
-    Give either `bulk_modulus` or `poisson_ratio` (small-strain), not both."""
-
-    model: Literal["mooney_rivlin"] = "mooney_rivlin"
-    c10: float = _f(..., "first Mooney-Rivlin constant", "Pa", lo=0.0)
-    c01: float = _f(0.0, "second Mooney-Rivlin constant", "Pa", lo=0.0)
-    bulk_modulus: Optional[float] = _f(None, "bulk modulus K", "Pa", lo=0.0, lo_open=True)
-    poisson_ratio: Optional[float] = _f(
-        None, "small-strain Poisson ratio (sets K)", "", lo=-1.0, hi=0.5, lo_open=True, hi_open=True
-    )
-    density: float = _f(1000.0, "mass density (vibration mode only)", "kg/m^3", lo=0.0, lo_open=True)
-
-    @property
-    def shear_modulus(self) -> float:
-        """Small-strain shear modulus mu = 2 (c10 + c01), Pa."""
-        return 2.0 * (self.c10 + self.c01)
-
-    @property
-    def bulk(self) -> float:
-        """Bulk modulus K, Pa: `bulk_modulus` if given, else from mu and `poisson_ratio` (0.49 if neither)."""
-        if self.bulk_modulus is not None:
-            return self.bulk_modulus
-        nu = 0.49 if self.poisson_ratio is None else self.poisson_ratio
-        return 2.0 * self.shear_modulus * (1.0 + nu) / (3.0 * (1.0 - 2.0 * nu))
-
-    @property
-    def youngs_modulus(self) -> float:
-        """Small-strain Young's modulus E = 9 K mu / (3 K + mu), Pa."""
-        mu, k = self.shear_modulus, self.bulk
-        return 9.0 * k * mu / (3.0 * k + mu)
-
-
-@dataclass(frozen=True, kw_only=True)
-class LinearElastic:
-    """Large-rotation linear elasticity, corotational form:
-    W = mu |F - R|^2 + lambda/2 (tr(R^T F) - 2)^2 with F = R U the polar decomposition."""
-
-    model: Literal["linear_elastic"] = "linear_elastic"
-    youngs_modulus: float = _f(..., "Young's modulus E", "Pa", lo=0.0, lo_open=True)
-    poisson_ratio: float = _f(0.3, "Poisson ratio", "", lo=-1.0, hi=0.5, lo_open=True, hi_open=True)
-    density: float = _f(1000.0, "mass density (vibration mode only)", "kg/m^3", lo=0.0, lo_open=True)
-
-    @property
-    def shear_modulus(self) -> float:
-        """Shear modulus mu = E / (2 (1 + nu)), Pa."""
-        return self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
-
-    @property
-    def lame_lambda(self) -> float:
-        """First Lame parameter lambda = E nu / ((1 + nu)(1 - 2 nu)), Pa."""
-        e, nu = self.youngs_modulus, self.poisson_ratio
-        return e * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
-
-    @property
-    def bulk(self) -> float:
-        """Bulk modulus K = E / (3 (1 - 2 nu)), Pa."""
-        e, nu = self.youngs_modulus, self.poisson_ratio
-        return e / (3.0 * (1.0 - 2.0 * nu))
-
-
-Material = Union[MooneyRivlin, LinearElastic]
-MATERIAL_MODELS = {"mooney_rivlin": MooneyRivlin, "linear_elastic": LinearElastic}
 
 
 def _mr(c10, c01, **kw):
@@ -520,7 +435,7 @@ def _build(tp, value, ctx, path, meta, owner=None, name=None):
             return None
         inner = [a for a in args if a is not type(None)]
         return _build(inner[0] if len(inner) == 1 else Union[tuple(inner)], value, ctx, path, meta, owner, name)
-    if tp is Material or tp is MooneyRivlin or (origin is Union and set(args) == {MooneyRivlin, LinearElastic}):
+    if tp is Material or tp is MooneyRivlin or (origin is Union and set(args) == set(MATERIAL_MODELS.values())):
         mat = _build_material(value, ctx, path)
         if tp is MooneyRivlin and not isinstance(mat, MooneyRivlin):
             _fail(ctx, f"{path}.model", "expected mooney_rivlin (membranes are Mooney-Rivlin)")
@@ -575,11 +490,10 @@ def _build_material(value, ctx, path):
     if not isinstance(model, str) or model not in MATERIAL_MODELS:
         _fail(ctx, f"{path}.model", f"expected one of {', '.join(MATERIAL_MODELS)}, got {_describe(model)}")
     mat = _build_dataclass(MATERIAL_MODELS[model], value, ctx, path)
-    if isinstance(mat, MooneyRivlin):
-        if mat.bulk_modulus is not None and mat.poisson_ratio is not None:
-            _fail(ctx, path, "give bulk_modulus or poisson_ratio, not both")
-        if mat.c10 + mat.c01 <= 0.0:
-            _fail(ctx, path, "expected c10 + c01 > 0 (positive shear modulus)")
+    problem = mat.problem()
+    if problem is not None:
+        key, expected = problem
+        _fail(ctx, f"{path}.{key}" if key else path, expected)
     return mat
 
 

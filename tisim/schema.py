@@ -45,8 +45,8 @@ def _type(tp, meta: dict, owner=None, name=None, defs=None) -> dict:
         return {"anyOf": [sub, {"type": "null"}]}
     if tp is S.MooneyRivlin:
         return {"$ref": "#/$defs/MooneyRivlin"}
-    if tp is S.Material or (origin is Union and set(args) == {S.MooneyRivlin, S.LinearElastic}):
-        return {"oneOf": [{"$ref": "#/$defs/MooneyRivlin"}, {"$ref": "#/$defs/LinearElastic"}]}
+    if tp is S.Material or (origin is Union and set(args) == set(S.MATERIAL_MODELS.values())):
+        return {"oneOf": [{"$ref": f"#/$defs/{cls.__name__}"} for cls in S.MATERIAL_MODELS.values()]}
     if origin is Literal:
         return {"enum": list(args)}
     if dataclasses.is_dataclass(tp):
@@ -98,7 +98,7 @@ def _object(cls, defs: dict) -> None:
 def json_schema() -> dict:
     """The scene schema as a dict: the `Scene` object at the top, nested dataclasses and materials in `$defs`."""
     defs: dict = {}
-    for cls in (S.MooneyRivlin, S.LinearElastic):
+    for cls in S.MATERIAL_MODELS.values():
         _object(cls, defs)
     _object(S.Scene, defs)
     top = defs.pop("Scene")

@@ -126,7 +126,7 @@ def stiffness_bound(dev: DeviceArrays) -> None:
     without Taichi's IR optimisations: launched once per increment, it runs as fast either
     way, and they are 1.1 of its 1.9 s compile on an empty offline cache (measured)."""
     with without_ir_optimisation():
-        dev.call(K.stiffness_bound)
+        dev.call(K.stiffness_bound, laws=dev.laws)
 
 
 def evaluate(dev: DeviceArrays, viscous: bool = False) -> np.ndarray:

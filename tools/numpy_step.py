@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from tisim.enums import FLAG_MEMBRANE, FLAG_PLATE, FLAG_SKIN, FLAG_WALL, GAS_ISENTROPIC, MIRROR_FIRST, MIRROR_LAST
-from tisim.stress import corotational_P, mooney_rivlin_P
+from tisim.materials import LAWS
 
 
 class NumpyStep:
@@ -29,11 +29,9 @@ class NumpyStep:
         self.delta, self.depth_max, self.radius = penalty_delta, depth_max, search_radius
         self.p_at, self.gamma = p_at, gamma
         self.n = m.n_nodes
-        mod = m.material_model[m.elem_material]
-        self.mr = mod == 0
-        prm = m.material_params[m.elem_material]
-        self.c10, self.c01, self.kb = prm[:, 0], prm[:, 1], prm[:, 2]
-        self.mu, self.lam = prm[:, 0], prm[:, 1]
+        self.law = m.material_model[m.elem_material]
+        self.prm = m.material_params[m.elem_material]
+        self.split = np.array([LAWS[k].SPLIT for k in self.law], bool)
         self.search_interval = 10
         self.candidate = -np.ones((len(m.slave_node), 2), np.int64)
         self.steps = 0
@@ -54,9 +52,10 @@ class NumpyStep:
         F = H + np.eye(2)
         P = np.empty_like(F)
         W = np.empty(F.shape[:2])
-        mr, co = self.mr, ~self.mr
-        P[mr], W[mr] = mooney_rivlin_P(F[mr], self.c10[mr, None], self.c01[mr, None])
-        P[co], W[co], _ = corotational_P(H[co], self.mu[co, None], self.lam[co, None])
+        for i, law in enumerate(LAWS):
+            sel = self.law == i
+            if sel.any():
+                P[sel], W[sel], _ = law.stress(H[sel], self.prm[sel, None, :])
         f = np.einsum("eg,egij,egaj->eai", m.elem_weight, P, m.elem_grad)
         energy = float(np.sum(m.elem_weight * W))
         # mean dilatation
@@ -65,7 +64,7 @@ class NumpyStep:
         A = 0.5 * np.sum(Xc[:, :, 0] * Xc[:, nxt, 1] - Xc[:, nxt, 0] * Xc[:, :, 1], axis=1)
         dA = 0.5 * np.stack([Xc[:, nxt, 1] - Xc[:, prv, 1], Xc[:, prv, 0] - Xc[:, nxt, 0]], -1)
         ev = A / m.elem_area0 - 1.0
-        kv = np.where(mr, self.kb, 0.0)
+        kv = np.where(self.split, self.prm[:, 2], 0.0)
         f += (kv * ev)[:, None, None] * dA
         energy += float(np.sum(0.5 * m.elem_area0 * kv * ev * ev))
         self._scatter(en, -f, r)

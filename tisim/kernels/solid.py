@@ -1,8 +1,8 @@
 """Four-node plane-strain quads, LANES elements at a time: forces, energy and a stiffness bound.
 
-Formulation (selective integration, "Q1P0"/mean dilatation): the isochoric
-Mooney-Rivlin part and the whole corotational law are integrated at 2x2 Gauss
-points; the volumetric part K/2 (Jbar - 1)^2 uses the element's mean volume
+Formulation (selective integration, "Q1P0"/mean dilatation): the laws of `tisim.materials`
+are integrated at 2x2 Gauss points (the isochoric part of a split law, e.g. Mooney-Rivlin, or
+the whole law, e.g. corotational); a split law's volumetric part K/2 (Jbar - 1)^2 uses the element's mean volume
 ratio Jbar = A / A0 (one constraint per element), so the element neither locks
 for K/mu -> infinity nor has hourglass modes (the deviatoric part is fully
 integrated). Each element writes the force it exerts on its four nodes into
@@ -30,11 +30,34 @@ lanes repeat one of its elements (lane_elem = -1 - e): computed, never written.
 import taichi as ti
 from taichi.lang import impl
 
-from ..enums import MODEL_MOONEY_RIVLIN, VISCO_OFF, VISCO_STEP
-from .constitutive import corotational, inv_cbrt, mooney_rivlin_isochoric
+from ..enums import VISCO_OFF, VISCO_STEP
+from ..materials import LAWS
 from .diag import P_BAD_ELEM, P_SE
 
 LANES = 4
+
+# each law's Gauss-point stress (H00, H01, H10, H11, J, p0, p1) -> P00, P01, P10, P11, W, by law id
+LAW_STRESS = tuple(law.kernel() for law in LAWS)
+
+
+def law_mask(law_ids) -> int:
+    """The `laws` template argument of the solid kernels: bit k set for each law id k present
+    (only their code is compiled in)."""
+    mask = 0
+    for k in law_ids:
+        mask |= 1 << int(k)
+    return mask
+
+
+@ti.func
+def _is_split(law, laws: ti.template()):
+    """Whether law id `law` has the isochoric split (mean-dilatation volumetric part)."""
+    split = False
+    for k in ti.static(range(len(LAWS))):
+        if ti.static((laws >> k) & 1 and LAWS[k].SPLIT):
+            if law == k:
+                split = True
+    return split
 
 
 @ti.func
@@ -164,6 +187,39 @@ def _viscous_stress(
 
 
 @ti.func
+def _law_stress(
+    k: ti.template(),
+    H: ti.template(),
+    F: ti.template(),
+    J,
+    p0,
+    p1,
+    g,
+    elems: ti.template(),
+    real: ti.template(),
+    visc_terms,
+    visc_mode,
+    elem_visc_S: ti.template(),
+    elem_visc_Q: ti.template(),
+    visc_coeff: ti.template(),
+    viscous: ti.template(),
+):
+    """Law k's Gauss-point stress P00, P01, P10, P11 and energy density W, with the Prony terms on a
+    split law's isochoric stress when `viscous` is compiled in."""
+    P00, P01, P10, P11, wg = LAW_STRESS[k](H[0][0], H[0][1], H[1][0], H[1][1], J, p0, p1)
+    if ti.static(viscous and LAWS[k].SPLIT):
+        if visc_mode != VISCO_OFF:
+            v00, v01, v10, v11 = _viscous_stress(
+                elems, real, g, F, [P00, P01, P10, P11], visc_terms, visc_mode, elem_visc_S, elem_visc_Q, visc_coeff
+            )
+            P00 += v00
+            P01 += v01
+            P10 += v10
+            P11 += v11
+    return P00, P01, P10, P11, wg
+
+
+@ti.func
 def _gauss_point(
     b,
     g,
@@ -182,9 +238,11 @@ def _gauss_point(
     elem_visc_Q: ti.template(),
     visc_coeff: ti.template(),
     viscous: ti.template(),
+    laws: ti.template(),
 ):
-    """Gauss point g of block b's elements: adds its isochoric (Mooney-Rivlin) or whole
-    (corotational) internal force to f[a][i]; returns its weighted energy and J."""
+    """Gauss point g of block b's elements: adds its internal force (a split law's isochoric
+    part, another law's whole) to f[a][i]; returns its weighted energy and J. `laws` (compile time,
+    `law_mask`): the laws whose code is compiled in."""
     grad = [[lane_grad[b, g, a, 0], lane_grad[b, g, a, 1]] for a in ti.static(range(4))]
     H = [[_splat(0.0), _splat(0.0)], [_splat(0.0), _splat(0.0)]]
     for a in ti.static(range(4)):
@@ -198,29 +256,33 @@ def _gauss_point(
     P10 = _splat(0.0)
     P11 = _splat(0.0)
     wg = _splat(0.0)
-    if law == MODEL_MOONEY_RIVLIN:
-        jm13 = inv_cbrt(ti.max(J, 1e-3))  # the lanes are independent chains
-        P00, P01, P10, P11, wg = mooney_rivlin_isochoric(F[0], F[1], F[2], F[3], J, jm13, p0, p1)
-        if ti.static(viscous):
-            if visc_mode != VISCO_OFF:
-                v00, v01, v10, v11 = _viscous_stress(
+    single = ti.static(bin(laws).count("1") == 1)  # one law: no branch on the block's law
+    for k in ti.static(range(len(LAWS))):
+        if ti.static((laws >> k) & 1):
+            if ti.static(single):
+                P00, P01, P10, P11, wg = _law_stress(
+                    k,
+                    H,
+                    F,
+                    J,
+                    p0,
+                    p1,
+                    g,
                     elems,
                     real,
-                    g,
-                    F,
-                    [P00, P01, P10, P11],
                     visc_terms,
                     visc_mode,
                     elem_visc_S,
                     elem_visc_Q,
                     visc_coeff,
+                    viscous,
                 )
-                P00 += v00
-                P01 += v01
-                P10 += v10
-                P11 += v11
-    else:
-        P00, P01, P10, P11, wg = corotational(H[0][0], H[0][1], H[1][0], H[1][1], p0, p1)
+            else:
+                if law == k:
+                    P00, P01, P10, P11, wg = _law_stress(
+                        k, H, F, J, p0, p1, g, elems, real, visc_terms, visc_mode, elem_visc_S, elem_visc_Q, visc_coeff,
+                        viscous,
+                    )  # fmt: skip
     # a Gauss point turned inside out contributes nothing (the element is reported bad)
     w = ti.select(J > 0.0, lane_weight[b, g], 0.0)
     for a in ti.static(range(4)):
@@ -248,6 +310,7 @@ def _element_forces(
     elem_visc_Q: ti.template(),
     visc_coeff: ti.template(),
     viscous: ti.template(),
+    laws: ti.template(),
 ):
     """Adds the internal force of block b's elements on their corners (f_int = dW/du) for corner
     displacements U to f[a][i]; returns their strain energy (J/m), smallest Gauss-point J and
@@ -280,6 +343,7 @@ def _element_forces(
                 elem_visc_Q,
                 visc_coeff,
                 viscous,
+                laws,
             )
             W += wg
             min_j = ti.min(min_j, J)
@@ -299,7 +363,7 @@ def _element_forces(
         )
     a0 = lane_area0[b]
     ev = dA / a0  # Jbar - 1 without cancellation
-    if law == MODEL_MOONEY_RIVLIN:
+    if _is_split(law, laws):
         kev = lane_params[b, 2] * ev
         for a in ti.static(range(4)):
             n = ti.static((a + 1) % 4)
@@ -336,6 +400,7 @@ def solid_forces(
     visc_coeff: ti.template(),
     viscous: ti.template(),
     rayleigh: ti.template(),
+    laws: ti.template(),
 ):
     """Internal forces of blocks block_lo..block_hi - 1 into their slots; their strain energy and
     an inverted element into the partial sums at diag[part + P_*] (the calling thread's).
@@ -364,6 +429,7 @@ def solid_forces(
             elem_visc_Q,
             visc_coeff,
             viscous,
+            laws,
         )
         jbar = 1.0 + ev
         bad = ti.min(min_j, jbar) <= 0.0
@@ -399,6 +465,7 @@ def solid_stiffness_bound(
     visc_coeff: ti.template(),
     node_stiffness: ti.template(),
     elem_tangent: ti.template(),
+    laws: ti.template(),
 ):
     """Gershgorin bound of each node's stiffness row sum (N/m per unit depth): the absolute row
     sums of every element's tangent K_e = d f_e / d u_e at the current state, added over the
@@ -443,6 +510,7 @@ def solid_stiffness_bound(
                     elem_visc_Q,
                     visc_coeff,
                     False,
+                    laws,
                 )
                 for a in ti.static(range(4)):
                     for i in ti.static(range(2)):

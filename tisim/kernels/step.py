@@ -608,6 +608,7 @@ def _step(
     iparams: ti.template(),
     diag: ti.template(),
     variant: ti.template(),
+    laws: ti.template(),
 ):
     """One step, thread t's share: the contact search, solid forces, nodal gather and node
     update over its slice of slaves, element blocks and nodes (and of the search boxes and mode
@@ -681,6 +682,7 @@ def _step(
         visc_coeff,
         ti.static(V.has(variant, V.VISCOUS)),
         dynamic,
+        laws,
     )
     if t == n_thread - 1:
         cell_areas(iparams[I_CELLS], node_X, node_u, seg_nodes, cell_seg_range, cell_origin, cell_area, diag)
@@ -885,6 +887,7 @@ def advance(
     diag: nd,
     n_steps: ti.i32,
     variant: ti.template(),
+    laws: ti.template(),
 ):
     """n_steps steps (or, with iparams[I_MOVE] = 0, one evaluation of the forces) on
     iparams[I_THREADS] threads. The kernel's parallel loop has THREAD_STRIDE iterations per
@@ -964,6 +967,7 @@ def advance(
                         iparams,
                         diag,
                         variant,
+                        laws,
                     )
             _leave(t, iparams, diag)
 
@@ -989,7 +993,7 @@ def launch_advance(dev, n_steps: int, viscous: bool = False) -> None:
     """Launch `advance` for n_steps steps (with iparams[I_MOVE] = 0: one evaluation) on the
     arrays of `dev` (`device.DeviceArrays`), in the variant its parameters need; `viscous`
     compiles the Prony terms in."""
-    dev.call(advance, n_steps=n_steps, variant=step_variant(dev.fparams, dev.iparams, viscous))
+    dev.call(advance, n_steps=n_steps, variant=step_variant(dev.fparams, dev.iparams, viscous), laws=dev.laws)
 
 
 @ti.kernel
@@ -1021,6 +1025,7 @@ def stiffness_bound(
     elem_tangent: nd,
     fparams: nd,
     iparams: nd,
+    laws: ti.template(),
 ):
     """Row-sum bound of the tangent stiffness of solids, membranes, bending and gas per node (N/m per
     unit depth), for the fictitious masses and the stable time step; the contact penalty's share is
@@ -1045,6 +1050,7 @@ def stiffness_bound(
         visc_coeff,
         node_stiffness,
         elem_tangent,
+        laws,
     )
     membrane_stiffness_bound(
         iparams[I_SEGS],
