@@ -351,3 +351,34 @@ def test_a_failing_frequency_keeps_the_ones_before_it(tmp_path, preload_dir, mon
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["converged"] is False and summary["complete"] is True and "injected" in summary["failure"]
     assert len(summary["spectrum"]) == 1
+
+
+@pytest.mark.parametrize("law", ["mooney_rivlin", "ogden"])
+def test_stable_step_uses_the_instantaneous_prony_moduli(law):
+    """The stable step of a viscoelastic solid is that of the same solid with its shear moduli
+    times 1 + sum g_i (the instantaneous response): the scaled rows must reach the kernels
+    (their lane parameters), not only the model's arrays."""
+    from block_mesh import block_mesh
+    from conftest import Harness, block_model
+    from tisim.scene import MooneyRivlin, Ogden
+
+    vib = scene().vibration
+    factor = 1.0 + sum(t.g for t in vib.damping.prony)
+    assert factor > 1.2  # the scene's Prony terms stiffen the solid markedly
+
+    def make(f):
+        k = 2.0e5
+        if law == "ogden":
+            return Ogden(mu=20e3 * f, alpha=6.0, bulk_modulus=k, density=1100.0)
+        return MooneyRivlin(c10=8e3 * f, c01=2e3 * f, bulk_modulus=k, density=1100.0)
+
+    X, quads = block_mesh(4e-3, 2e-3, 4, 2, distortion=0.2, seed=2)
+    dts = []
+    for mat, v in (
+        (make(1.0), vib),
+        (make(factor), dataclasses.replace(vib, damping=dataclasses.replace(vib.damping, prony=[]))),
+    ):
+        h = Harness(block_model(X, quads, [mat], 1e-3))
+        ts, _ = stable_step(h.dev, h.model, lumped_masses(h.model), ~h.model.node_fixed, v)
+        dts.append(ts.dt_stable)
+    assert dts[0] == pytest.approx(dts[1], rel=1e-9)

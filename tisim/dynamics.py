@@ -93,10 +93,10 @@ def stable_step(
     bending, gas and contact penalty included); with stiffness damping beta,
     dt_crit = (2 / omega_max) (sqrt(1 + xi^2) - xi), xi = beta omega_max / 2."""
     factor = 1.0 + sum(t.g for t in vib.damping.prony)
-    dev.put("material_params", instantaneous_params(model, factor))
+    dev.put_material_params(instantaneous_params(model, factor))
     evaluate(dev)
     stiffness_bound(dev)
-    dev.put("material_params", model.material_params)
+    dev.put_material_params(model.material_params)
     k = dev.get("node_stiffness") + contact_stiffness_bound(model, dev)
     moving = free.any(axis=1)
     ratio = np.where(moving, k / mass, 0.0)
