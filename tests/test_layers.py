@@ -111,3 +111,16 @@ def test_numpy_side_does_not_import_taichi():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False", out.stderr
+
+
+def test_callers_run_every_kind_through_one_interface():
+    """The command line and the studies run scenes through `tisim.runs.run` and never branch on
+    the run kind themselves, nor call private members of the run modules."""
+    import re
+
+    for name in ("cli.py", "sweep.py", "optimize.py", "reproduce.py", "calibrate.py"):
+        text = (PKG / name).read_text()
+        assert "loading.type ==" not in text and "loading.type !=" not in text, name
+        assert not re.search(r"\brun\._[a-z]", text), name
+    for name in ("vibration.py",):
+        assert not re.search(r"\brun\._[a-z]", (PKG / name).read_text()), name

@@ -398,85 +398,38 @@ def _schema(args) -> int:
 
 
 def _run(args) -> int:
+    from contextlib import nullcontext
+
+    from .progress import Progress
+    from .runs import RUN_KINDS, run
     from .scene import SceneError, load_scene
 
     scene = load_scene(args.scene, args.overrides)
     outdir = Path(args.outdir) if args.outdir else Path("out") / scene.name
     if outdir.exists() and (not outdir.is_dir() or any(outdir.iterdir())) and not args.force:
         raise SceneError(f"{outdir}: output folder exists and is not empty; use --force to overwrite or -o elsewhere")
-    if scene.loading.type == "vibration":
-        return _run_vibration(args, scene, outdir)
-    from .plot_process import PlotProcess
+    kind = RUN_KINDS[scene.loading.type]
+    if kind.plot_process:
+        from .plot_process import PlotProcess
 
-    with PlotProcess() as plots:  # imports matplotlib on the other core while the kernels compile
-        return _run_curve(args, scene, outdir, plots)
-
-
-def _run_curve(args, scene, outdir: Path, plots) -> int:
-    from .progress import Progress
-    from .quasistatic import simulate
-
-    bar = Progress(scene.loading.increments + 1, scene.name, args.quiet, unit="increment")
-
-    def progress(k, n, row):
-        bar.step()
-        bar.say(
-            f"  increment {k:3d}/{n}: d = {row['displacement_m'] * 1e3:6.3f} mm  "
-            f"F = {row['force_N_per_m']:9.3f} N/m  steps = {int(row['steps'])}"
-        )
-
-    bar.say(f"tisim {__version__}: {scene.source} -> {outdir}")
-    with bar:
-        result = simulate(scene, progress=progress)
-    result.write(outdir, plots)
-    plots.close()  # the PNG is written
-    if not result.summary["complete"]:
-        print(f"interrupted: {result.failure}; partial output in {outdir} (complete: false)", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    s = result.summary
-    print(
-        f"{scene.name}: F(d = {s['max_displacement_m'] * 1e3:.3g} mm) = {s['force_at_max_displacement_N_per_m']:.4g} "
-        f"N/m, secant stiffness {s['secant_stiffness_N_per_m2']:.4g} N/m^2, {s['total_steps']} steps, "
-        f"{s['wall_time_s']:.1f} s, converged: {str(s['converged']).lower()}"
-    )
-    if not result.converged:
-        print(f"error: {result.failure}", file=sys.stderr)
-        return EXIT_NUMERICAL
-    return EXIT_OK
-
-
-def _run_vibration(args, scene, outdir: Path) -> int:
-    from .solver import NumericalFailure
-    from .vibration import band_values, simulate_vibration, write, write_failed_summary
-
-    from .progress import Progress
-    from .scene import ISO_BANDS_HZ
-
-    ex = scene.vibration.excitation
-    n = {"sine": 1, "time_series": None}.get(ex.type, len(ex.frequencies) or len(ISO_BANDS_HZ))
-    if n is not None and scene.vibration.compare_bare and scene.bubbles:
-        n *= 2
-    bar = Progress(n, scene.name, args.quiet, unit="frequency")
-    bar.say(f"tisim {__version__}: {scene.source} -> {outdir} (vibration)")
-    try:
+        plots = PlotProcess()  # imports matplotlib on the other core while the kernels compile
+    else:
+        plots = nullcontext(None)
+    with plots as plotter:
+        bar = Progress(kind.ticks(scene), scene.name, args.quiet, unit=kind.unit)
+        bar.say(f"tisim {__version__}: {scene.source} -> {outdir}{kind.label}")
         with bar:
-            res = simulate_vibration(scene, outdir, bar.say, bar.step)
-    except NumericalFailure as exc:  # in the preload: nothing to report but the reason
-        write_failed_summary(scene, outdir, str(exc))
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_NUMERICAL
-    write(res, outdir)
-    bands = band_values(res)
-    text = ", ".join(f"{k} = {v:.4g}" for k, v in bands.items())
-    print(
-        f"{scene.name}: {len(res.frequencies)} frequencies, {res.total_steps} steps, dt {res.time_step.dt:.3g} s, "
-        f"{res.wall_time:.1f} s" + (f"; {text}" if text else "")
-    )
-    if res.interrupted:
-        print(f"interrupted: {res.failure}; partial output in {outdir} (complete: false)", file=sys.stderr)
+            outcome = run(scene, outdir, bar.say, bar.step)
+        outcome.write(outdir, plotter)
+        if plotter is not None:
+            plotter.close()  # the figure is written
+    if outcome.interrupted:
+        print(f"interrupted: {outcome.failure}; partial output in {outdir} (complete: false)", file=sys.stderr)
         return EXIT_INTERRUPTED
-    if not res.converged:
-        print(f"error: {res.failure or res.bare.failure}", file=sys.stderr)
+    if outcome.console:
+        print(outcome.console)
+    if not outcome.converged:
+        print(f"error: {outcome.failure}", file=sys.stderr)
         return EXIT_NUMERICAL
     return EXIT_OK
 

@@ -208,14 +208,14 @@ class QuasiStaticRun:
         self.reached = [(0.0, dev.get("node_u"))]  # converged (displacement, node_u), for the start guesses
         for k in range(n_inc + 1):
             label = f"increment {k}/{n_inc} (d = {k * dd * 1e3:.4g} mm)"
-            stats, steps = self._reach(k * dd, label, 0)
+            stats, steps = self.reach(k * dd, label, 0)
             if stats is None:
                 return
-            self._record(k * dd, stats, steps)
+            self.record(k * dd, stats, steps)
             if self.progress is not None:
                 self.progress(k, n_inc, self.rows[-1])
 
-    def _reach(self, target: float, label: str, level: int):
+    def reach(self, target: float, label: str, level: int):
         """Relax at bone (or probe) displacement `target` from the last converged state. On a
         numerical failure (non-finite values, an element that stays inverted, a collapsed cell)
         or no convergence within solver.max_steps (e.g. contacts switching between stick and
@@ -252,10 +252,10 @@ class QuasiStaticRun:
     def _halves(self, saved: dict, d0: float, target: float, label: str, level: int, spent: int):
         """The step d0 -> target again from the restored state `saved`, in two halves."""
         self._restore(saved)
-        first, n1 = self._reach(0.5 * (d0 + target), label, level + 1)
+        first, n1 = self.reach(0.5 * (d0 + target), label, level + 1)
         if first is None:
             return None, spent + n1
-        second, n2 = self._reach(target, label, level + 1)
+        second, n2 = self.reach(target, label, level + 1)
         return second, spent + n1 + n2
 
     def _start_from(self, target: float) -> None:
@@ -320,7 +320,7 @@ class QuasiStaticRun:
         )
 
     # ------------------------------------------------------------------ records
-    def _record(self, d: float, stats: IncrementStats, steps: int) -> None:
+    def record(self, d: float, stats: IncrementStats, steps: int) -> None:
         m, dev, dg = self.model, self.dev, stats.diag
         f = m.force_factor
         force = held_force(m, dg)

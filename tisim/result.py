@@ -127,7 +127,7 @@ class Result(CurveAccess):
             from .paraview import write_result
 
             write_result(self, out / "paraview")
-        atomic_write_text(out / "summary.json", json.dumps(self.summary, indent=2, default=_json_default) + "\n")
+        atomic_write_text(out / "summary.json", json.dumps(self.summary, indent=2, default=json_default) + "\n")
         return out
 
 
@@ -187,7 +187,7 @@ def _fmt(v: float) -> str:
     return repr(int(v)) if float(v).is_integer() and abs(v) < 1e15 else f"{v:.10g}"
 
 
-def _json_default(o):
+def json_default(o):
     if isinstance(o, (np.floating, np.integer)):
         return o.item()
     if isinstance(o, np.ndarray):

@@ -379,25 +379,13 @@ def _picklable(scene: SceneSource):
 
 
 def _run_case(scene: SceneSource, assignments: list[str], outdir: str):
-    """Worker: run one case, write its folder, return (summary, history); for a vibration
-    scene the history is the spectrum (spectrum.csv columns)."""
-    s = load_scene(scene, assignments)
-    if s.loading.type == "vibration":
-        from .solver import NumericalFailure
-        from .vibration import simulate_vibration, spectrum_rows, summary, write, write_failed_summary
+    """Worker: run one case of any kind, write its folder, return (summary, history); for a
+    vibration scene the history is the spectrum (spectrum.csv columns)."""
+    from .runs import run
 
-        try:
-            res = simulate_vibration(s, outdir, say=lambda msg: None)
-        except NumericalFailure as exc:  # in the preload: recorded in sweep.csv and the case's summary.json
-            return write_failed_summary(s, outdir, str(exc)), {}
-        write(res, outdir)
-        rows = spectrum_rows(res)
-        return summary(res), {k: np.array([r[k] for r in rows]) for k in (rows[0] if rows else {})}
-    from .quasistatic import simulate
-
-    result = simulate(s)
-    result.write(outdir)
-    return result.summary, result.history
+    outcome = run(load_scene(scene, assignments), outdir)
+    outcome.write(outdir)
+    return outcome.summary, outcome.history
 
 
 def sweep(

@@ -61,7 +61,7 @@ def converged_run(overrides: list[str], n_increments: int):
     dd = scene.loading.max_displacement / scene.loading.increments
     run.reached = [(0.0, dev.get("node_u"))]
     for k in range(n_increments):
-        stats, _ = run._reach(k * dd, f"increment {k}", 0)
+        stats, _ = run.reach(k * dd, f"increment {k}", 0)
         if stats is None:
             raise SystemExit(f"increment {k} failed: {run.failure}")
     return scene, m, dev, run
