@@ -5,7 +5,8 @@ orders the writes. In its own module: Taichi reads a kernel's source from its fi
 import numpy as np
 import taichi as ti
 from tisim.kernels import diag as D
-from tisim.kernels import step as K
+from tisim.kernels import parallel as T
+from tisim.kernels import params as P
 
 
 @ti.kernel
@@ -16,30 +17,30 @@ def probe(
     iparams: ti.types.ndarray(),
     diag: ti.types.ndarray(),
 ):
-    for k in range(iparams[K.I_THREADS] * K.THREAD_STRIDE):
-        if k % K.THREAD_STRIDE == 0:
-            t = k // K.THREAD_STRIDE
-            nt = iparams[K.I_THREADS]
+    for k in range(iparams[P.I_THREADS] * T.THREAD_STRIDE):
+        if k % T.THREAD_STRIDE == 0:
+            t = k // T.THREAD_STRIDE
+            nt = iparams[P.I_THREADS]
             n = a.shape[0]
-            lo, hi = K._span(n, t, nt)
+            lo, hi = T.span(n, t, nt)
             for r in range(rounds):
                 for i in range(lo, hi):
                     a[i] = r * n + i
-                K._barrier(nt, iparams, diag)
+                T.barrier(nt, iparams, diag)
                 for i in range(n):
                     if a[i] != r * n + i:
                         wrong[t] += 1
-                K._barrier(nt, iparams, diag)
-            K._leave(t, iparams, diag)
+                T.barrier(nt, iparams, diag)
+            T.leave(t, iparams, diag)
 
 
 def run_probe(threads, rounds, n=4096):
     a = ti.ndarray(ti.i32, n)
     wrong = ti.ndarray(ti.i32, 2)
     wrong.from_numpy(np.zeros(2, np.int32))
-    ip = np.zeros(K.N_IPARAMS, np.int32)
-    ip[K.I_THREADS] = threads
-    iparams = ti.ndarray(ti.i32, K.N_IPARAMS)
+    ip = np.zeros(P.N_IPARAMS, np.int32)
+    ip[P.I_THREADS] = threads
+    iparams = ti.ndarray(ti.i32, P.N_IPARAMS)
     iparams.from_numpy(ip)
     diag = ti.ndarray(ti.f64, D.DIAG_SIZE)
     diag.from_numpy(np.zeros(D.DIAG_SIZE))

@@ -12,6 +12,7 @@ from test_masses import LE, MR, deformed, fd_tangent, node_bound
 from tisim.coarse import hat_modes
 from tisim.device import node_mode_tables
 from tisim.kernels import step as K
+from tisim.kernels import params as P
 from block_mesh import block_mesh
 from tisim.model import build_model
 from tisim.scene import load_scene
@@ -129,7 +130,7 @@ def test_augmented_masses_keep_the_unit_step_stable_and_lift_the_slow_modes():
     k = 0.5 * (k + k.T)[np.ix_(free, free)]
     bound = node_bound(h, u)
     h.relax.update_masses()  # switches the modes on (MODES)
-    n_modes = h.dev.iparams[K.I_MODES]
+    n_modes = h.dev.iparams[P.I_MODES]
     assert n_modes == h.relax.coarse.phi.shape[1]
     h.dev.set_params(MODES=0)
     h.residual(u)
@@ -190,11 +191,11 @@ def test_contact_share_joins_the_modes_that_move_contact_nodes():
     touching[bottom] = u[bottom, 1] < 0.0
     assert 2 < touching.sum() < len(bottom)
     slave_k = np.zeros(model.n_nodes)
-    slave_k[model.slave_node] = h.dev.fparams[K.F_PENALTY] * model.slave_length
+    slave_k[model.slave_node] = h.dev.fparams[P.F_PENALTY] * model.slave_length
     np.testing.assert_allclose(c[touching], 2.0 * slave_k[touching], rtol=1e-12)
     assert np.all(c[~touching] == 0.0)
     contact_mass = safety / 4.0
-    assert h.dev.fparams[K.F_CONTACT_MASS] == pytest.approx(contact_mass)
+    assert h.dev.fparams[P.F_CONTACT_MASS] == pytest.approx(contact_mass)
     phi = h.relax.coarse.phi
     need = contact_mass * (np.abs(phi).T @ np.repeat(c, 2))
     state = h.dev.get("mode_state")

@@ -7,7 +7,7 @@ import pytest
 from conftest import SCENES, Harness, fd_gradient, solid_part
 from test_elements import mooney_rivlin_P11
 from tisim.kernels import diag as D
-from tisim.kernels import step as K
+from tisim.kernels import params as P
 from tisim.enums import FLAG_MEMBRANE, FLAG_SKIN
 from tisim.kernels.contact import SEARCH_BOX
 from block_mesh import block_boundary, block_mesh
@@ -164,8 +164,8 @@ def test_box_search_finds_what_a_search_over_every_segment_finds():
     h.dev.put("slave_candidate", previous)
     h.residual(u)  # its search runs (step counter 0)
     found = h.dev.get("slave_candidate").astype(np.int64)
-    radius = h.dev.fparams[K.F_SEARCH_R]
-    d = _nearest_segments(model, model.node_X + u, previous, radius, h.dev.iparams[K.I_SELF_EXCLUDE])
+    radius = h.dev.fparams[P.F_SEARCH_R]
+    d = _nearest_segments(model, model.node_X + u, previous, radius, h.dev.iparams[P.I_SELF_EXCLUDE])
     n_found = 0
     for p in range(len(model.slave_node)):
         for col in (0, 1):

@@ -9,6 +9,7 @@ from conftest import SCENES, Harness, block_model
 from test_contact import H as H_PLATE
 from test_contact import block_on_plate
 from tisim.kernels import step as K
+from tisim.kernels import params as P
 from block_mesh import block_mesh
 from tisim.scene import LinearElastic, MooneyRivlin
 from tisim.solver import evaluate, stiffness_bound
@@ -95,7 +96,7 @@ def test_contact_mass_joins_only_the_nodes_in_contact(friction):
     assert 0 < touching.sum() < len(bottom)
     safety = hs.scene.solver.mass_safety
     k = np.zeros(model.n_nodes)
-    k[model.slave_node] = hs.dev.fparams[K.F_PENALTY] * model.slave_length * (2.0 if friction else 1.0)
+    k[model.slave_node] = hs.dev.fparams[P.F_PENALTY] * model.slave_length * (2.0 if friction else 1.0)
     for contact_mass in (safety / 4.0, 0.0):
         hs.set_u(u)
         hs.relax.reset_motion()
@@ -136,7 +137,7 @@ def test_contact_stiffness_rows_bound_the_skin_membrane_contact_tangent(friction
     u = result.frames_u[-1]
     h.residual(u)
     bound = h.dev.get("node_contact_k")
-    penalty = h.dev.fparams[K.F_PENALTY]
+    penalty = h.dev.fparams[P.F_PENALTY]
     rows = np.zeros(u.shape)
     eps = 1e-9
     for node in np.unique(result.model.slave_node):

@@ -17,6 +17,7 @@ from barrier_probe import run_probe
 from conftest import SCENES, Harness
 from tisim.kernels import diag as D
 from tisim.kernels import step as K
+from tisim.kernels import params as P
 from tisim.model import build_model
 from tisim.scene import load_scene
 from tisim.solver import NumericalFailure, check_threads
@@ -28,7 +29,7 @@ def test_barrier_orders_the_threads_memory():
     assert ti.lang.impl.current_cfg().cpu_max_num_threads >= 2  # the session's runtime (conftest)
     wrong, ip, diag = run_probe(2, 2000)
     assert wrong.tolist() == [0, 0]
-    assert ip[K.I_BARRIER] == ip[K.I_BARRIER_OUT] == 0
+    assert ip[P.I_BARRIER] == ip[P.I_BARRIER_OUT] == 0
     assert diag[D.D_THREADS_LOST] == 0.0
 
 
@@ -55,7 +56,7 @@ def test_threads_that_cannot_meet_end_with_a_diagnostic():
 
 def test_host_raises_on_a_lost_thread_and_resets_the_flag():
     class Dev:
-        iparams = np.zeros(K.N_IPARAMS, np.int32)
+        iparams = np.zeros(P.N_IPARAMS, np.int32)
         arrays = {}
 
         def set_params(self):
@@ -65,7 +66,7 @@ def test_host_raises_on_a_lost_thread_and_resets_the_flag():
             self.arrays[name] = value
 
     dev = Dev()
-    dev.iparams[K.I_THREADS] = 2
+    dev.iparams[P.I_THREADS] = 2
     diag = np.zeros(D.DIAG_SIZE)
     check_threads(dev, diag)  # nothing lost: nothing done
     assert not hasattr(dev, "uploaded")

@@ -5,18 +5,20 @@ import numpy as np
 import pytest
 
 from tisim.kernels import step as K
+
+from tisim.kernels import params as P
 from tisim.kernels import variant as V
 
 
 def _params(**kw):
-    fparams, iparams = np.zeros(K.N_FPARAMS), np.zeros(K.N_IPARAMS, np.int32)
-    iparams[K.I_DAMPING] = K.DAMP_ADAPTIVE
-    iparams[K.I_MODES] = 12
+    fparams, iparams = np.zeros(P.N_FPARAMS), np.zeros(P.N_IPARAMS, np.int32)
+    iparams[P.I_DAMPING] = K.DAMP_ADAPTIVE
+    iparams[P.I_MODES] = 12
     for key, value in kw.items():
-        if hasattr(K, "F_" + key):
-            fparams[getattr(K, "F_" + key)] = value
+        if key in P.FLOAT_SLOTS:
+            fparams[P.FLOAT_SLOTS[key]] = value
         else:
-            iparams[getattr(K, "I_" + key)] = value
+            iparams[P.INT_SLOTS[key]] = value
     return fparams, iparams
 
 

@@ -21,6 +21,7 @@ from taichi.lang.util import to_numpy_type
 
 from .kernels import diag as D
 from .kernels import step as K
+from .kernels import params as P
 from .enums import N_KINDS
 from .kernels.contact import n_boxes_of
 from .kernels.solid import LANES, law_mask
@@ -228,12 +229,12 @@ class DeviceArrays:
         self.put("slave_slip", np.zeros((p, N_KINDS)))
         self.put("plate_motion", np.zeros(2))  # replaced by the vibration driver
         self.put_viscous_terms(np.zeros((0, 2)))
-        self.put("fparams", np.zeros(K.N_FPARAMS))
-        self.put("iparams", np.zeros(K.N_IPARAMS, np.int64))
+        self.put("fparams", np.zeros(P.N_FPARAMS))
+        self.put("iparams", np.zeros(P.N_IPARAMS, np.int64))
         self.put("diag", np.zeros(D.DIAG_SIZE))
-        self.iparams = np.zeros(K.N_IPARAMS, np.int32)
-        self.iparams[K.I_THREADS] = 1  # until `solver.configure_device` says otherwise
-        self.fparams = np.zeros(K.N_FPARAMS)
+        self.iparams = np.zeros(P.N_IPARAMS, np.int32)
+        self.iparams[P.I_THREADS] = 1  # until `solver.configure_device` says otherwise
+        self.fparams = np.zeros(P.N_FPARAMS)
 
     def put(self, name: str, value: np.ndarray) -> None:
         """Upload (allocating on first use); empty arrays get one dummy row (loops use counts)."""
@@ -306,12 +307,15 @@ class DeviceArrays:
             raise RuntimeError("DeviceArrays used after Taichi was re-initialised: its arrays are released")
 
     def set_params(self, **kw) -> None:
-        """Set named scalars of fparams (F_*) / iparams (I_*) and upload both."""
+        """Set scalars of fparams / iparams by name (`kernels.params`, without the F_ / I_ prefix) and
+        upload both."""
         for key, value in kw.items():
-            if hasattr(K, "F_" + key):
-                self.fparams[getattr(K, "F_" + key)] = value
+            if key in P.FLOAT_SLOTS:
+                self.fparams[P.FLOAT_SLOTS[key]] = value
+            elif key in P.INT_SLOTS:
+                self.iparams[P.INT_SLOTS[key]] = int(value)
             else:
-                self.iparams[getattr(K, "I_" + key)] = int(value)
+                raise KeyError(f"set_params: no step parameter {key!r} (kernels/params.py)")
         self.put("fparams", self.fparams)
         self.put("iparams", self.iparams)
 

@@ -18,6 +18,7 @@ from .enums import VISCO_INIT, VISCO_OFF, VISCO_STEP
 from .materials import LAWS
 from .kernels import diag as D
 from .kernels import step as K
+from .kernels import params as P
 from .model import Model
 from .solver import NumericalFailure, check_threads, evaluate, stiffness_bound
 
@@ -77,7 +78,7 @@ def contact_stiffness_bound(model: Model, dev: DeviceArrays) -> np.ndarray:
     in contact or not (a node may touch at any time): 2 eps l_s per slave (the slave's row; the nodes of
     its master segment are slaves too), doubled with friction (the tangential spring of the same
     stiffness). The relaxation adds the contact stiffness as it acts instead (kernels.step._update)."""
-    k = 2.0 * dev.fparams[K.F_PENALTY] * model.slave_length * (2.0 if dev.fparams[K.F_MU] > 0.0 else 1.0)
+    k = 2.0 * dev.fparams[P.F_PENALTY] * model.slave_length * (2.0 if dev.fparams[P.F_MU] > 0.0 else 1.0)
     out = np.zeros(model.n_nodes)
     np.add.at(out, model.slave_node, k)
     return out

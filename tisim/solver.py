@@ -30,6 +30,7 @@ from .device import DeviceArrays
 from .enums import N_KINDS, VISCO_OFF
 from .kernels import diag as D
 from .kernels import step as K
+from .kernels import params as P
 from .mesh.fingertip import LAYER_NAMES
 from .model import Model
 from .runtime import without_ir_optimisation
@@ -66,7 +67,7 @@ def check_threads(dev: DeviceArrays, diag: np.ndarray) -> None:
         fresh[D.D_THREADS_LOST] = 0.0
         dev.put("diag", fresh)
         raise NumericalFailure(
-            f"the step kernel's {int(dev.iparams[K.I_THREADS])} threads did not run at once (a barrier "
+            f"the step kernel's {int(dev.iparams[P.I_THREADS])} threads did not run at once (a barrier "
             "waited in vain); hint: set solver.threads: 1 or solver.parallel: serial, or leave the other cores free"
         )
 
@@ -189,7 +190,7 @@ class Relaxation:
         self.model, self.dev, self.spec = model, dev, spec
         self.balance = balance
         self.last_steps = 0  # steps of the latest solve, also when it raised
-        self.threads = int(dev.iparams[K.I_THREADS])  # the step kernel's (`configure_device`)
+        self.threads = int(dev.iparams[P.I_THREADS])  # the step kernel's (`configure_device`)
         self.force_floor = force_floor
         self.free = ~model.node_fixed
         self.coarse = None  # the augmented rows of the coarse modes' masses (`tisim.coarse`), if any
@@ -213,7 +214,7 @@ class Relaxation:
         stiffness_bound(dev)
         k = dev.get("node_stiffness")
         n_modes = 0
-        if self.coarse is not None and dev.iparams[K.I_ELEMS] > 0:  # (no modes while the solids are off)
+        if self.coarse is not None and dev.iparams[P.I_ELEMS] > 0:  # (no modes while the solids are off)
             node_extra, mode_row = self.coarse.rows(dev.get("elem_tangent"))
             k = k + node_extra
             state = np.zeros((self.coarse.n_modes, K.N_MODE_STATE))  # at rest, no contact share yet
@@ -244,7 +245,7 @@ class Relaxation:
         tolerance); the `IncrementStats` say converged False if `max_steps` ran out first. `NumericalFailure`
         (naming `context`) if the state breaks down."""
         spec, dev = self.spec, self.dev
-        if dev.iparams[K.I_VISCO_MODE] != VISCO_OFF:  # the relaxation's kernel variant has no Prony terms
+        if dev.iparams[P.I_VISCO_MODE] != VISCO_OFF:  # the relaxation's kernel variant has no Prony terms
             raise RuntimeError("Relaxation.solve: the Prony terms are on (VISCO_MODE); switch them off first")
         self.reset_motion()
         self.update_masses()
@@ -294,7 +295,7 @@ class Relaxation:
         if self.balance == BALANCE_BONE:
             f = -diag[D.D_REACT + 2 * D.GROUP_BONE + 1]
             g = diag[D.D_FINGER_FY]
-        elif self.balance == BALANCE_PROBE and self.dev.iparams[K.I_PROBE]:
+        elif self.balance == BALANCE_PROBE and self.dev.iparams[P.I_PROBE]:
             f = -diag[D.D_PROBE_FY]
             g = diag[D.D_PLATE_FY] + diag[D.D_REACT + 2 * D.GROUP_SUPPORT + 1]
         else:

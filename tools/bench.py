@@ -99,7 +99,9 @@ def _time_steps(dev, kernel_threads: int, n: int, repeat: int) -> list[float]:
 
     from tisim.kernels import step as K
 
-    solver_threads = int(dev.iparams[K.I_THREADS])
+    from tisim.kernels import params as P
+
+    solver_threads = int(dev.iparams[P.I_THREADS])
     dev.set_params(THREADS=kernel_threads)
 
     def run(k):
@@ -148,6 +150,7 @@ def worker_numpy(repeat: int) -> dict:
     from numpy_step import NumpyStep
 
     from tisim.kernels import diag as D
+    from tisim.kernels import params as P
     from tisim.quasistatic import QuasiStaticRun
     from tisim.solver import evaluate
 
@@ -168,9 +171,8 @@ def worker_numpy(repeat: int) -> dict:
     diag = evaluate(dev)
     r_ti = dev.get("node_r")
     fp = dev.fparams
-    from tisim.kernels import step as K
 
-    ref = NumpyStep(model, fp[K.F_CONTACT_SMOOTH], fp[K.F_DEPTH_MAX], fp[K.F_SEARCH_R], fp[K.F_P_AT], fp[K.F_GAMMA])
+    ref = NumpyStep(model, fp[P.F_CONTACT_SMOOTH], fp[P.F_DEPTH_MAX], fp[P.F_SEARCH_R], fp[P.F_P_AT], fp[P.F_GAMMA])
     groups = dev.get("group_params")
     cand = dev.get("slave_candidate").astype(np.int64)
     r_np, e_np = ref.forces(u, groups, model.penalty, cand)

@@ -30,69 +30,56 @@ import taichi as ti
 
 from . import diag as D
 from . import variant as V
+from .parallel import THREAD_STRIDE, barrier, combine_partials, leave, span
+from .params import (
+    F_BETA,
+    F_BONE_INV_MASS,
+    F_BONE_PUSH,
+    F_CONTACT_MASS,
+    F_CONTACT_SMOOTH,
+    F_DAMP_FIXED,
+    F_DAMP_MAX,
+    F_DEPTH_MAX,
+    F_DT,
+    F_GAMMA,
+    F_MU,
+    F_PENALTY,
+    F_PROBE_R,
+    F_PROBE_X,
+    F_PROBE_Y,
+    F_P_AT,
+    F_SEARCH_R,
+    I_BONE_RIGID,
+    I_CELLS,
+    I_DAMPING,
+    I_DYNAMIC,
+    I_ELEMS,
+    I_FINGER_NODES,
+    I_HINGES,
+    I_MODES,
+    I_MOVE,
+    I_NODES,
+    I_PROBE,
+    I_SEARCH_INTERVAL,
+    I_SEGMENT_NORMALS,
+    I_SEGS,
+    I_SELF_EXCLUDE,
+    I_SKIN_SEGS,
+    I_SLAVES,
+    I_SLOT_HINGE,
+    I_SLOT_SEG,
+    I_SURF_SEGS,
+    I_TABLE_START,
+    I_THREADS,
+    I_VISCO_MODE,
+    I_VISCO_TERMS,
+)
 from .contact import contact_forces, contact_search, n_search_boxes, node_normals, search_boxes
 from .membrane import bending_forces, cell_areas, gas_pressures, membrane_forces, membrane_stiffness_bound
 from ..enums import GROUP_BONE, GROUP_SUPPORT, VISCO_INIT, VISCO_OFF
 from .solid import solid_forces, solid_stiffness_bound
 
 nd = ti.types.ndarray()
-
-# fparams layout (working precision)
-(
-    F_DT,
-    F_P_AT,
-    F_GAMMA,
-    F_PENALTY,
-    F_MU,
-    F_PROBE_X,
-    F_PROBE_Y,
-    F_PROBE_R,
-    F_SEARCH_R,
-    F_DEPTH_MAX,
-    F_DAMP_MAX,
-    F_DAMP_FIXED,
-    F_CONTACT_SMOOTH,
-    F_BETA,
-    F_BONE_INV_MASS,
-    F_BONE_PUSH,
-    F_CONTACT_MASS,
-) = range(17)
-N_FPARAMS = 17
-# iparams layout (int32)
-(
-    I_NODES,
-    I_ELEMS,
-    I_SEGS,
-    I_HINGES,
-    I_CELLS,
-    I_SLAVES,
-    I_SKIN_SEGS,
-    I_SURF_SEGS,
-    I_FINGER_NODES,
-    I_SEARCH_INTERVAL,
-    I_DAMPING,
-    I_PROBE,
-    I_SELF_EXCLUDE,
-    I_SLOT_SEG,
-    I_SLOT_HINGE,
-    I_MOVE,
-    I_DYNAMIC,
-    I_BONE_RIGID,
-    I_TABLE_START,
-    I_VISCO_TERMS,
-    I_VISCO_MODE,
-    I_SEGMENT_NORMALS,
-    I_MODES,
-    I_THREADS,
-    I_BARRIER,
-    I_BARRIER_OUT,
-) = range(26)
-N_IPARAMS = 26
-# I_THREADS: threads that run the step kernel (1 to diag.MAX_THREADS); I_BARRIER and
-# I_BARRIER_OUT: the threads' arrival counters (`_barrier`), 0 between launches
-
-THREAD_STRIDE = 512  # iterations of the step kernel's parallel loop per thread (`advance`)
-SPIN_LIMIT = 1 << 28  # rounds a thread waits at a barrier before it gives up (seconds)
 
 DAMP_NONE, DAMP_ADAPTIVE, DAMP_FIXED = 0, 1, 2
 # mode_state columns (coarse modes of the relaxation, `tisim.coarse`); MODE_DU: the mode's
@@ -125,50 +112,6 @@ def _nonfinite(x):
 
 
 @ti.func
-def _span(n, t, n_thread):
-    """Thread t's share [lo, hi) of n items: contiguous, in thread order."""
-    return (t * n) // n_thread, ((t + 1) * n) // n_thread
-
-
-@ti.func
-def _barrier(n_thread, iparams: ti.template(), diag: ti.template()):
-    """Wait until every thread of the launch has arrived here as often as this one. Taichi has
-    no barrier inside a kernel; the threads count their arrivals in iparams[I_BARRIER]: the
-    k-th barrier is passed when the count reaches k * n_thread (an atomic read-modify-write
-    orders the memory accesses around it). A thread that waits SPIN_LIMIT rounds in vain sets
-    D_THREADS_LOST (the host raises) and the barriers are skipped from then on, so that a
-    launch whose threads do not all run at once ends instead of hanging. n_thread: iparams[I_THREADS],
-    read once per step by the caller (fewer global reads in the IR: kernel compile time)."""
-    # `&`, not `and`: Taichi lowers `and` to nested branches, and the barrier is inlined 8 times
-    if (n_thread > 1) & (diag[D.D_THREADS_LOST] == 0.0):
-        arrived = ti.atomic_add(iparams[I_BARRIER], 1)
-        target = (arrived // n_thread + 1) * n_thread
-        spins = 0
-        while (ti.atomic_add(iparams[I_BARRIER], 0) < target) & (spins <= SPIN_LIMIT):
-            spins += 1
-        if spins > SPIN_LIMIT:
-            diag[D.D_THREADS_LOST] = 1.0
-
-
-@ti.func
-def _leave(t, iparams: ti.template(), diag: ti.template()):
-    """End of a launch: the other threads check out and thread 0, the last to touch the
-    counters, sets them back to 0 for the next launch."""
-    n_thread = iparams[I_THREADS]
-    if n_thread > 1:
-        if t > 0:
-            ti.atomic_add(iparams[I_BARRIER_OUT], 1)
-        else:
-            spins = 0
-            while (ti.atomic_add(iparams[I_BARRIER_OUT], 0) < n_thread - 1) & (spins <= SPIN_LIMIT):
-                spins += 1
-            if spins > SPIN_LIMIT:
-                diag[D.D_THREADS_LOST] = 1.0
-            iparams[I_BARRIER] = 0
-            iparams[I_BARRIER_OUT] = 0
-
-
-@ti.func
 def _reset_step_diag(diag: ti.template()):
     for k in range(D.DIAG_SIZE):
         keep = False
@@ -177,24 +120,6 @@ def _reset_step_diag(diag: ti.template()):
                 keep = True
         if not keep:
             diag[k] = 0.0
-
-
-@ti.func
-def _combine_partials(n_thread, diag: ti.template()):
-    """Thread 0, after a step: the threads' partial sums into diag, in thread order."""
-    for s in range(n_thread):
-        part = D.DIAG_HEAD + s * D.N_PART
-        diag[D.D_SE] += diag[part + D.P_SE]
-        diag[D.D_RES2] += diag[part + D.P_RES2]
-        diag[D.D_KE] += diag[part + D.P_KE]
-        diag[D.D_KE_MID] += diag[part + D.P_KE_MID]
-        diag[D.D_REF2] += diag[part + D.P_REF2]
-        for k in range(8):  # a runtime loop: one read and one write in the IR (compile time)
-            diag[D.D_REACT + k] += diag[part + D.P_REACT + k]
-        if diag[D.D_BAD_ELEM] == 0.0:
-            diag[D.D_BAD_ELEM] = diag[part + D.P_BAD_ELEM]
-        if diag[D.D_NONFINITE] == 0.0:
-            diag[D.D_NONFINITE] = diag[part + D.P_NONFINITE]
 
 
 @ti.func
@@ -627,17 +552,17 @@ def _step(
     if ti.static(dynamic):
         plate_y = plate_motion[int(diag[D.D_STEPS]) - iparams[I_TABLE_START]]
     start = 0.5 if diag[D.D_STEPS] == 0.0 else 1.0  # central difference from rest: half a step first
-    slave_lo, slave_hi = _span(iparams[I_SLAVES], t, n_thread)
-    node_lo, node_hi = _span(iparams[I_NODES], t, n_thread)
-    block_lo, block_hi = _span(_n_blocks(iparams, lane_elem), t, n_thread)
+    slave_lo, slave_hi = span(iparams[I_SLAVES], t, n_thread)
+    node_lo, node_hi = span(iparams[I_NODES], t, n_thread)
+    block_lo, block_hi = span(_n_blocks(iparams, lane_elem), t, n_thread)
     if t == 0:
         _reset_step_diag(diag)
     if do_search != 0:
-        box_lo, box_hi = _span(n_search_boxes(iparams[I_SKIN_SEGS], iparams[I_SURF_SEGS]), t, n_thread)
+        box_lo, box_hi = span(n_search_boxes(iparams[I_SKIN_SEGS], iparams[I_SURF_SEGS]), t, n_thread)
         search_boxes(
             box_lo, box_hi, iparams[I_SKIN_SEGS], iparams[I_SURF_SEGS], node_X, node_u, surf_seg_nodes, surf_box
         )
-    _barrier(n_thread, iparams, diag)
+    barrier(n_thread, iparams, diag)
     contact_search(
         slave_lo,
         slave_hi,
@@ -721,10 +646,10 @@ def _step(
             iparams[I_SLOT_HINGE],
             diag,
         )
-    _barrier(n_thread, iparams, diag)
+    barrier(n_thread, iparams, diag)
     _gather(node_lo, node_hi, node_slot_start, node_slot_index, slot_force, node_r, node_contact_k)
     node_normals(slave_lo, slave_hi, node_X, node_u, slave_node, slave_neighbors, node_normal)
-    _barrier(n_thread, iparams, diag)
+    barrier(n_thread, iparams, diag)
     if t == 0:
         contact_forces(
             iparams[I_SLAVES],
@@ -761,10 +686,10 @@ def _step(
             ti.static(V.has(variant, V.FRICTION)),
             ti.static(V.has(variant, V.PROBE)),
         )
-    _barrier(n_thread, iparams, diag)
+    barrier(n_thread, iparams, diag)
     if move:
         if ti.static(not dynamic):
-            grp_lo, grp_hi = _span(_n_mode_groups(iparams[I_MODES], mode_group), t, n_thread)
+            grp_lo, grp_hi = span(_n_mode_groups(iparams[I_MODES], mode_group), t, n_thread)
             _mode_group_sums(
                 grp_lo, grp_hi, mode_group, mode_group_dof, mode_group_state, node_mode_weight, node_r, node_contact_k
             )
@@ -782,14 +707,14 @@ def _step(
             diag,
             dynamic,
         )
-        _barrier(n_thread, iparams, diag)
+        barrier(n_thread, iparams, diag)
         if t == 0:
             if ti.static(not dynamic):
                 _mode_residuals(iparams[I_MODES], mode_group, mode_group_state, mode_state, fparams[F_CONTACT_MASS])
             _damping_and_modes(
                 start, mode_group, mode_group_dof, mode_group_state, mode_state, fparams, iparams, diag, dynamic
             )
-        _barrier(n_thread, iparams, diag)
+        barrier(n_thread, iparams, diag)
         _update_nodes(
             node_lo,
             node_hi,
@@ -812,12 +737,12 @@ def _step(
             diag,
             dynamic,
         )
-    _barrier(n_thread, iparams, diag)
+    barrier(n_thread, iparams, diag)
     if t == 0:
-        _combine_partials(n_thread, diag)
+        combine_partials(n_thread, diag)
         if move:
             diag[D.D_STEPS] += 1.0
-    _barrier(n_thread, iparams, diag)
+    barrier(n_thread, iparams, diag)
 
 
 @ti.kernel
@@ -969,7 +894,7 @@ def advance(
                         variant,
                         laws,
                     )
-            _leave(t, iparams, diag)
+            leave(t, iparams, diag)
 
 
 def step_variant(fparams: np.ndarray, iparams: np.ndarray, viscous: bool = False) -> int:
