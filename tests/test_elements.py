@@ -12,7 +12,8 @@ from tisim.kernels import diag as D
 from tisim.kernels.solid import LANES
 from block_mesh import annulus_sector_mesh, block_boundary, block_mesh
 
-from tisim.scene import LinearElastic, MooneyRivlin, Ogden, load_scene
+from tisim.materials import Ogden
+from tisim.scene import LinearElastic, MooneyRivlin, load_scene
 
 MR = MooneyRivlin(c10=20e3, c01=5e3, bulk_modulus=50 * 2 * 25e3)  # K / mu = 50
 MR_STIFF_BULK = MooneyRivlin(c10=4e3, c01=1e3, bulk_modulus=500 * 10e3)  # K / mu = 500

@@ -9,7 +9,8 @@ import pytest
 from block_mesh import block_boundary, block_mesh
 from conftest import Harness, block_model, fd_gradient
 from tisim.materials import LAWS, mooney_rivlin, ogden
-from tisim.scene import MooneyRivlin, Ogden, SceneError, load_scene
+from tisim.materials import MooneyRivlin, Ogden
+from tisim.scene import SceneError, load_scene
 
 H = 1e-3
 

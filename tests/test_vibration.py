@@ -360,7 +360,7 @@ def test_stable_step_uses_the_instantaneous_prony_moduli(law):
     (their lane parameters), not only the model's arrays."""
     from block_mesh import block_mesh
     from conftest import Harness, block_model
-    from tisim.scene import MooneyRivlin, Ogden
+    from tisim.materials import MooneyRivlin, Ogden
 
     vib = scene().vibration
     factor = 1.0 + sum(t.g for t in vib.damping.prony)

@@ -21,7 +21,7 @@ import yaml
 
 from .fields import param as _f
 from .fields import spec
-from .materials import MATERIAL_MODELS, LinearElastic, Material, MooneyRivlin, Ogden  # noqa: F401 (re-exported)
+from .materials import MATERIAL_MODELS, LinearElastic, Material, MooneyRivlin
 
 
 class SceneError(ValueError):
