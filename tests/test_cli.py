@@ -141,3 +141,35 @@ def test_progress_bar_on_a_terminal_only_and_verbose_history(tmp_path):
     assert q.returncode == 0
     assert "%|" not in q.stderr
     assert "increment 1/2 (d = 0.5 mm): converged after" in q.stderr and "imbalance" in q.stderr
+
+
+def _strict_load(path):
+    """json.loads that refuses NaN / Infinity (as jq, JavaScript and most parsers do)."""
+
+    def refuse(token):
+        raise ValueError(f"{path}: non-standard JSON token {token}")
+
+    return json.loads(path.read_text(), parse_constant=refuse)
+
+
+def test_an_undefined_stiffness_is_null_in_summary_json_and_not_nan_on_the_console(tmp_path):
+    """With loading.max_displacement 0 the secant and tangent stiffness are undefined: strict JSON
+    has null for them (a NaN token would break jq and JavaScript), the console says undefined."""
+    out = tmp_path / "out"
+    p = tisim(
+        "run",
+        str(SCENES / "single_bubble.yaml"),
+        "-o",
+        str(out),
+        "--set",
+        "mesh.element_size=1.5e-3",
+        "--set",
+        "loading.increments=2",
+        "--set",
+        "loading.max_displacement=0",
+    )
+    assert p.returncode == 0, p.stderr
+    s = _strict_load(out / "summary.json")
+    assert s["secant_stiffness_N_per_m2"] is None and s["tangent_stiffness_at_max_N_per_m2"] is None
+    assert "nan" not in p.stdout.lower() and "secant stiffness undefined" in p.stdout
+    assert "RuntimeWarning" not in p.stderr

@@ -113,3 +113,25 @@ def test_the_non_finite_bit_test_separates_inf_and_nan_from_every_finite_double(
     out = np.zeros(len(x), np.int32)
     flags(x, out)
     np.testing.assert_array_equal(out, [0] * len(finite) + [1] * 4)
+
+
+def test_every_json_writer_goes_through_the_strict_writer():
+    """NaN and inf become null, NumPy values plain numbers, and no module of the package writes
+    JSON files around `result.write_json` (which refuses any value strict JSON cannot hold)."""
+    import json
+    import math
+    from pathlib import Path
+
+    import numpy as np
+
+    from tisim.result import json_text
+
+    data = {"a": float("nan"), "b": np.array([1.0, np.inf, 2.0]), "c": [np.float32(0.5), {"d": -math.inf}], "e": True}
+    assert json.loads(json_text(data)) == {"a": None, "b": [1.0, None, 2.0], "c": [0.5, {"d": None}], "e": True}
+    import re
+
+    root = Path(__file__).resolve().parents[1]
+    for path in [*(root / "tisim").rglob("*.py"), root / "tools" / "sensitivity.py"]:
+        text = path.read_text()
+        assert not re.search(r"atomic_write_text\([^\n]*\.json", text), f"{path}: JSON written around write_json"
+        assert "json.dump(" not in text, path

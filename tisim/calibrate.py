@@ -37,7 +37,7 @@ from typing import Callable
 
 import numpy as np
 
-from .result import atomic_write_text, load_fields, save_figure
+from .result import atomic_write_text, load_fields, save_figure, strict_json, write_json  # noqa: F401 (strict_json: tools)
 from .scene import SceneError, load_scene, parse_yaml
 from .studyspec import Spec, assignments, load_spec
 from .sweep import Case, Workers, run_cases
@@ -456,19 +456,6 @@ def _best(records: list[dict]) -> dict | None:
 # ----------------------------------------------------------------------------- outputs
 
 
-def strict_json(o):
-    """JSON-ready: nan/inf -> None (strict JSON has no NaN), numpy scalars -> Python."""
-    if isinstance(o, (np.floating, np.integer, np.bool_)):
-        o = o.item()
-    if isinstance(o, float):
-        return o if math.isfinite(o) else None
-    if isinstance(o, dict):
-        return {k: strict_json(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [strict_json(v) for v in o]
-    return o
-
-
 def write_outputs(res: CalibrationResult) -> None:
     """calibrate.json, calibrate.csv, calibrate.png, pareto.png (if the spec asks) and best/*.yaml."""
     spec, out = res.spec, res.outdir
@@ -497,7 +484,7 @@ def write_outputs(res: CalibrationResult) -> None:
         "confirm": res.confirm,
         "trials": res.trials,
     }
-    atomic_write_text(out / "calibrate.json", json.dumps(strict_json(data), indent=2) + "\n")
+    write_json(out / "calibrate.json", data)
     atomic_write_text(out / "calibrate.csv", _csv(spec, res.trials))
     if res.trials:
         plot_convergence(res.trials, out / "calibrate.png")

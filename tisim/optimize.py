@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from .curves import stiffness
-from .result import atomic_write_text, save_figure
+from .result import atomic_write_text, save_figure, write_json
 from .scene import SceneError, load_scene
 from .sweep import Case, CaseResult, SceneSource, Workers, run_cases
 
@@ -277,7 +276,7 @@ def write_outputs(res: OptimizeResult, outdir: Path) -> None:
     for e in res.evaluations:
         w.writerow([f"{e.x:.10g}", f"{e.stiffness:.10g}", e.round, e.case.case.name if e.case else ""])
     atomic_write_text(outdir / "optimize.csv", buf.getvalue())
-    atomic_write_text(outdir / "optimize.json", json.dumps(res.to_dict(), indent=2) + "\n")
+    write_json(outdir / "optimize.json", res.to_dict())
     plot_search(res, outdir / "optimize.png")
 
 

@@ -26,7 +26,6 @@ tests/test_scenarios.py). `--quick` uses 0.8 mm elements and 0.5 mm increments.
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
@@ -41,7 +40,7 @@ from . import __version__
 from .curves import displacement_at_force, secant_stiffness
 from .mesh.fingertip import INNER_SKIN, LAYER_NAMES, OUTER_SKIN, SOFT_TISSUE
 from .optimize import minimize_stiffness
-from .result import Fields, atomic_write_text, load_fields
+from .result import Fields, atomic_write_text, load_fields, write_json
 from .claims import BONE_ZONE, SceneSet, Setup, claims, default_study, prediction_counts
 from .scene import SceneError, load_scene
 from .sweep import Case, CaseResult, Workers, case_reporter, run_cases
@@ -180,7 +179,7 @@ def reproduce(
     data["run_time_sum_s"] = sum(r.summary["wall_time_s"] for r in done)
     data["figures"] = sorted(p.name for p in out.glob("*.png"))
     data["wall_time_s"] = time.perf_counter() - t0
-    atomic_write_text(out / "reproduction.json", json.dumps(data, indent=2) + "\n")
+    write_json(out / "reproduction.json", data)
     atomic_write_text(out / "report.md", report_markdown(data))
     return data
 
@@ -210,7 +209,7 @@ def reproduce_all(
         "prediction_counts": {n: prediction_counts(d["claims"]) for n, d in found.items()},
         "wall_time_s": time.perf_counter() - t0,
     }
-    atomic_write_text(out / "reproduction.json", json.dumps(data, indent=2) + "\n")
+    write_json(out / "reproduction.json", data)
     atomic_write_text(out / "report.md", combined_report_markdown(data, scene_sets))
     return data
 

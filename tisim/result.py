@@ -11,6 +11,7 @@ import csv
 import dataclasses
 import io
 import json
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -127,7 +128,7 @@ class Result(CurveAccess):
             from .paraview import write_result
 
             write_result(self, out / "paraview")
-        atomic_write_text(out / "summary.json", json.dumps(self.summary, indent=2, default=json_default) + "\n")
+        write_json(out / "summary.json", self.summary)
         return out
 
 
@@ -187,12 +188,30 @@ def _fmt(v: float) -> str:
     return repr(int(v)) if float(v).is_integer() and abs(v) < 1e15 else f"{v:.10g}"
 
 
-def json_default(o):
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
+def strict_json(o):
+    """JSON-ready data: NaN and inf -> None (strict JSON has no NaN: jq, JavaScript and most
+    parsers reject it), NumPy scalars and arrays -> Python numbers and lists."""
     if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o))
+        o = o.tolist()
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
+        o = o.item()
+    if isinstance(o, float):
+        return o if math.isfinite(o) else None
+    if isinstance(o, dict):
+        return {k: strict_json(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [strict_json(v) for v in o]
+    return o
+
+
+def json_text(data) -> str:
+    """Strict JSON of `data` (`strict_json`; a value JSON cannot hold raises instead of writing NaN)."""
+    return json.dumps(strict_json(data), indent=2, allow_nan=False) + "\n"
+
+
+def write_json(path: Path, data) -> None:
+    """`data` as strict JSON, written atomically: every JSON file tisim writes goes through here."""
+    atomic_write_text(Path(path), json_text(data))
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -209,7 +228,8 @@ def _summary(run, history: dict, wall_time: float, arch: str) -> dict:
     has = len(d) > 0
     d_max = float(d[-1]) if has else 0.0
     f_max = float(F[-1]) if has else 0.0
-    tangent = float((F[-1] - F[-2]) / (d[-1] - d[-2])) if len(d) >= 2 else float("nan")
+    # undefined (NaN, null in summary.json) without two distinct displacements
+    tangent = float((F[-1] - F[-2]) / (d[-1] - d[-2])) if len(d) >= 2 and d[-1] != d[-2] else float("nan")
     J = run.frames_J[-1] if run.frames_J else np.ones(m.n_elems)
     soft = np.isin(m.elem_layer, SOFT_TISSUE)
     ev = J - 1.0

@@ -9,6 +9,7 @@ scene without asking what kind it is.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -47,6 +48,11 @@ class RunKind:
     plot_process: bool = False  # its figure is drawn in a helper process (`plot_process`) while it runs
 
 
+def _num(v, fmt: str = ".4g") -> str:
+    """A number for the console; "undefined" where it has none (e.g. a stiffness at d = 0)."""
+    return "undefined" if v is None or not math.isfinite(v) else format(v, fmt)
+
+
 def _quasistatic(scene: Scene, outdir, say, tick) -> RunOutcome:
     from .quasistatic import simulate
 
@@ -60,8 +66,8 @@ def _quasistatic(scene: Scene, outdir, say, tick) -> RunOutcome:
     result = simulate(scene, progress=progress)
     s = result.summary
     console = (
-        f"{scene.name}: F(d = {s['max_displacement_m'] * 1e3:.3g} mm) = {s['force_at_max_displacement_N_per_m']:.4g} "
-        f"N/m, secant stiffness {s['secant_stiffness_N_per_m2']:.4g} N/m^2, {s['total_steps']} steps, "
+        f"{scene.name}: F(d = {s['max_displacement_m'] * 1e3:.3g} mm) = {_num(s['force_at_max_displacement_N_per_m'])} "
+        f"N/m, secant stiffness {_num(s['secant_stiffness_N_per_m2'])} N/m^2, {s['total_steps']} steps, "
         f"{s['wall_time_s']:.1f} s, converged: {str(s['converged']).lower()}"
     )
     return RunOutcome(
@@ -101,7 +107,7 @@ def _vibration(scene: Scene, outdir, say, tick) -> RunOutcome:
 
         return RunOutcome("vibration", record, {}, False, False, failure, "", write_failed)
     rows = spectrum_rows(res)
-    bands = ", ".join(f"{k} = {v:.4g}" for k, v in band_values(res).items())
+    bands = ", ".join(f"{k} = {_num(v)}" for k, v in band_values(res).items())
     console = (
         f"{scene.name}: {len(res.frequencies)} frequencies, {res.total_steps} steps, dt {res.time_step.dt:.3g} s, "
         f"{res.wall_time:.1f} s" + (f"; {bands}" if bands else "")

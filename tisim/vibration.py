@@ -36,7 +36,7 @@ from .kernels import diag as D
 from .mesh.fingertip import LAYER_NAMES, SOFT_TISSUE
 from .model import build_model
 from .quasistatic import QuasiStaticRun, held_force
-from .result import atomic_write_text, json_default, save_figure
+from .result import atomic_write_text, save_figure, write_json
 from .runtime import init_taichi
 from .scene import ISO_BANDS_HZ, Scene, SceneError, load_scene, scene_to_dict
 from .solver import NumericalFailure
@@ -585,7 +585,7 @@ def write_failed_summary(scene: Scene, outdir, failure: str) -> dict:
         "scene_parameters": scene_to_dict(scene),
     }
     Path(outdir).mkdir(parents=True, exist_ok=True)
-    atomic_write_text(Path(outdir) / "summary.json", json.dumps(record, indent=2, default=json_default))
+    write_json(Path(outdir) / "summary.json", record)
     return record
 
 
@@ -603,7 +603,7 @@ def write(res: VibrationResult, outdir) -> Path:
         _write_paraview(res, r, outdir / "paraview" / f"{r.frequency:g}Hz")
     if res.bare is not None:
         write(res.bare, outdir / "bare")
-    atomic_write_text(outdir / "summary.json", json.dumps(summary(res), indent=2, default=json_default))
+    write_json(outdir / "summary.json", summary(res))
     return outdir
 
 

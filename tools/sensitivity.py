@@ -47,8 +47,8 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
-from tisim.calibrate import evaluate_point, strict_json  # noqa: E402
-from tisim.result import atomic_write_text  # noqa: E402
+from tisim.calibrate import evaluate_point  # noqa: E402
+from tisim.result import atomic_write_text, strict_json, write_json  # noqa: E402
 from tisim.scene import SceneError, load_scene  # noqa: E402
 from tisim.sensitivity import (  # noqa: E402
     Factor,
@@ -196,7 +196,7 @@ def run_points(spec, points, factors, held, outdir: Path, jobs, scheduler, force
                     "runs": pr.runs,
                     "wall_s": pr.wall_s,
                 }
-                atomic_write_text(folder / "point.json", json.dumps(strict_json(rec), indent=2) + "\n")
+                write_json(folder / "point.json", rec)
             qtxt = ", ".join(f"{q} {v:.4g}" for q, v in rec["quantities"].items())
             state = "; FAILED: " + "; ".join(rec["failures"])[:300] if rec["failures"] else ""
             tag = "reused" if reused else f"{rec['wall_s']:.1f} s"
@@ -325,7 +325,7 @@ def main(argv=None) -> int:
         "indices": indices,
     }
     stem = f"sensitivity_{args.method}"
-    atomic_write_text(out / f"{stem}.json", json.dumps(strict_json(data), indent=2) + "\n")
+    write_json(out / f"{stem}.json", data)
     plot_indices(indices, out / f"{stem}.png", args.method, f"{spec.name}: {args.method}, {len(points)} points")
     table = markdown_table(indices, args.method, top=min(args.top, len(factors)))
     atomic_write_text(out / f"{stem}.md", table)
