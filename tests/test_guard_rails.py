@@ -135,3 +135,16 @@ def test_every_json_writer_goes_through_the_strict_writer():
         text = path.read_text()
         assert not re.search(r"atomic_write_text\([^\n]*\.json", text), f"{path}: JSON written around write_json"
         assert "json.dump(" not in text, path
+
+
+def test_a_reused_case_reads_an_undefined_quantity_back_as_nan(tmp_path):
+    """A sweep that reuses a finished case reads its strict summary.json: null -> NaN again at the
+    top level, as the fresh run's summary had it (the scene block keeps its nulls)."""
+    import math
+
+    from tisim.result import write_json
+    from tisim.sweep import _read_summary
+
+    write_json(tmp_path / "summary.json", {"secant_stiffness_N_per_m2": float("nan"), "scene_parameters": {"x": None}})
+    s = _read_summary(tmp_path)
+    assert math.isnan(s["secant_stiffness_N_per_m2"]) and s["scene_parameters"] == {"x": None}

@@ -314,7 +314,11 @@ def _read_summary(case_dir: Path) -> dict | None:
         summary = json.loads((case_dir / "summary.json").read_text())
     except (OSError, ValueError):
         return None
-    return summary if isinstance(summary, dict) else None
+    if not isinstance(summary, dict):
+        return None
+    # strict JSON holds an undefined number as null; a summary's top-level null is always one of
+    # its quantities (the others are strings, flags and blocks): back to NaN, as a fresh run has it
+    return {k: float("nan") if v is None else v for k, v in summary.items()}
 
 
 def count_complete(outdir: Path) -> int:
