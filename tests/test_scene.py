@@ -1,5 +1,8 @@
 """Scene loading: defaults, overrides, and one-line errors naming file, key and expectation."""
 
+import re
+
+import numpy as np
 import pytest
 
 from conftest import SCENES
@@ -126,3 +129,40 @@ def test_control_characters_from_the_input_stay_on_one_line(tmp_path):
     msg = str(info.value)
     assert len(msg.splitlines()) == 1 and msg.startswith(f"{path}: fingertip.mesh_file: ")
     assert "a\\r0\\u2028b" in msg
+
+
+FIGURE_EIGHT = [[-5e-3, 0.15e-3], [5e-3, 4e-3], [5e-3, 0.15e-3], [-5e-3, 4e-3]]
+
+
+@pytest.mark.parametrize(
+    "points, half, where",
+    [
+        (FIGURE_EIGHT, False, "points[0]-points[1] .* and points[2]-points[3]"),
+        # a vertex on another segment: the outline touches itself
+        ([[-4e-3, 0.15e-3], [4e-3, 0.15e-3], [4e-3, 3e-3], [0.0, 0.15e-3], [-4e-3, 3e-3]], False, "points"),
+        # a spike: the outline runs back along itself
+        ([[-4e-3, 0.15e-3], [4e-3, 0.15e-3], [4e-3, 3e-3], [4e-3, 1e-3], [-4e-3, 3e-3]], False, "points[1]-points[2]"),
+        # half model: the chain touches the symmetry line between its ends, so it meets its mirror image
+        ([[0.0, 0.15e-3], [4e-3, 0.15e-3], [0.0, 2e-3], [3e-3, 3e-3], [0.0, 4e-3]], True, "mirror image"),
+    ],
+)
+def test_an_outline_that_crosses_itself_is_bad_input(tmp_path, points, half, where):
+    """Exit 2 with one line naming the bubble and the two segments, before anything runs."""
+    scene = {
+        "symmetry": "half" if half else "none",
+        "bubbles": [{"shape": "polyline", "base": "free", "points": points}],
+    }
+    pattern = ".*".join(re.escape(part) for part in where.split(" .* "))
+    with pytest.raises(SceneError, match=r"bubbles\[0\]: the outline crosses or touches itself: .*" + pattern) as err:
+        load_scene(scene)
+    assert "\n" not in str(err.value)
+
+
+def test_valid_outlines_pass_the_crossing_check():
+    from tisim.mesh.bubble import outline_crossing
+
+    concave = [[-4e-3, 0.15e-3], [4e-3, 0.15e-3], [4e-3, 3e-3], [0.0, 1.5e-3], [-4e-3, 3e-3]]
+    load_scene({"bubbles": [{"shape": "polyline", "base": "free", "points": concave}]})
+    ring = np.array(concave + concave[:1])
+    assert outline_crossing(ring) is None
+    assert outline_crossing(np.array(FIGURE_EIGHT + FIGURE_EIGHT[:1])) == (0, 2)

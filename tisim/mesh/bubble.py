@@ -73,12 +73,58 @@ def _circle(b: Bubble, ds: float, half: bool) -> BubbleGeometry:
     return BubbleGeometry(X, True, none, none, -1, False)
 
 
+def outline_crossing(ring: np.ndarray) -> tuple[int, int] | None:
+    """The first pair (i, j), i < j, of segments ring[i] -> ring[i + 1] and ring[j] -> ring[j + 1]
+    of a closed outline (ring[-1] == ring[0]) that cross or touch, else None. Neighbouring
+    segments count when the second runs back along the first (a spike)."""
+    seg = np.stack([ring[:-1], ring[1:]], 1)
+    n = len(seg)
+    scale = float(np.ptp(ring, axis=0).max()) or 1.0
+    eps, tol = 1e-12 * scale * scale, 1e-12 * scale
+
+    def orient(a, b, c):
+        v = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+        return 0.0 if abs(v) <= eps else v
+
+    def within(a, b, c):  # c, collinear with a-b, lies on the segment
+        return all(min(a[k], b[k]) - tol <= c[k] <= max(a[k], b[k]) + tol for k in range(2))
+
+    for i in range(n):
+        p, q = seg[i]
+        for j in range(i + 1, n):
+            r, t = seg[j]
+            if j == i + 1 or (i == 0 and j == n - 1):  # neighbours share a node: only a spike counts
+                a, s_, c = (p, q, t) if j == i + 1 else (r, t, q)
+                if orient(a, s_, c) == 0.0 and float(np.dot(a - s_, c - s_)) > 0.0:
+                    return i, j
+                continue
+            o1, o2, o3, o4 = orient(p, q, r), orient(p, q, t), orient(r, t, p), orient(r, t, q)
+            if (o1 * o2 < 0 and o3 * o4 < 0) or any(
+                o == 0.0 and within(*ab, c)
+                for o, ab, c in ((o1, (p, q), r), (o2, (p, q), t), (o3, (r, t), p), (o4, (r, t), q))
+            ):
+                return i, j
+    return None
+
+
 def _polyline(b: Bubble, ds: float, half: bool) -> BubbleGeometry:
     P = np.asarray(b.points, dtype=float)
     split = half and abs(P[0, 0]) < 1e-12 and abs(P[-1, 0]) < 1e-12
     if not split and np.allclose(P[0], P[-1]):
         P = P[:-1]
     ring = P if split else np.concatenate([P, P[:1]])
+    # the whole outline (a half model's chain with its mirror image) must be a simple polygon
+    full = np.concatenate([P, (P[::-1] * [-1.0, 1.0])[1:]]) if split else ring
+    crossing = outline_crossing(full)
+    if crossing is not None:
+
+        def name(k):
+            a, c = full[k], full[k + 1]
+            if split and k >= len(P) - 1:
+                return f"the mirror image of points[{len(full) - 2 - k}]-points[{len(full) - 1 - k}]"
+            return f"points[{k}]-points[{(k + 1) % len(P)}] ({a[0]:g}, {a[1]:g})-({c[0]:g}, {c[1]:g})"
+
+        raise ValueError(f"the outline crosses or touches itself: {name(crossing[0])} and {name(crossing[1])}")
     area = 0.5 * np.sum(ring[:-1, 0] * ring[1:, 1] - ring[1:, 0] * ring[:-1, 1])
     if area < 0:
         P = P[::-1].copy()
