@@ -148,3 +148,59 @@ def test_a_reused_case_reads_an_undefined_quantity_back_as_nan(tmp_path):
     write_json(tmp_path / "summary.json", {"secant_stiffness_N_per_m2": float("nan"), "scene_parameters": {"x": None}})
     s = _read_summary(tmp_path)
     assert math.isnan(s["secant_stiffness_N_per_m2"]) and s["scene_parameters"] == {"x": None}
+
+
+WEAK_CIRCLE = {
+    "fingertip": None,
+    "bubbles": [
+        {
+            "shape": "circle",
+            "radius": 5e-3,
+            "center": [0.0, 10e-3],
+            "membrane": {"thickness": 0.3e-3, "material": {"model": "mooney_rivlin", "c10": 0.2e6, "c01": 0.0}},
+        }
+    ],
+}
+
+
+def test_a_pressure_beyond_a_circular_walls_limit_is_refused_up_front():
+    """A plane-strain ring holds at most dp = 2 (c10 + c01) t0 / R0 (0.238 p_at here): a higher
+    inflation pressure is bad input, named with the limit; just below it the scene is valid."""
+    from tisim.scene import SceneError, load_scene, wall_pressure_limit
+
+    scene = load_scene({**WEAK_CIRCLE, "gas": {"initial_pressure_ratio": 0.1}})
+    limit = wall_pressure_limit(scene.bubbles[0])
+    assert limit == pytest.approx(2 * 0.2e6 * 0.3e-3 / 5e-3)
+    with pytest.raises(
+        SceneError, match=r"gas\.initial_pressure_ratio: bubbles\[0\] .* holds at most .* = 0\.238 p_at"
+    ):
+        load_scene({**WEAK_CIRCLE, "gas": {"initial_pressure_ratio": 0.5}})
+    load_scene({**WEAK_CIRCLE, "gas": {"initial_pressure_ratio": 0.95 * limit / 1.01e5}})
+
+
+def test_a_wall_that_gives_way_during_inflation_is_named_as_such(taichi_cpu):
+    """A dome whose wall cannot hold the pressure (no closed form: the check runs on the failed
+    inflation) stops with the wall named, not with a hint about masses or the mesh."""
+    from tisim.quasistatic import simulate
+
+    res = simulate(
+        {
+            "fingertip": None,
+            "mesh": {"element_size": 1e-3},
+            "solver": {"max_steps": 20000},
+            "bubbles": [
+                {
+                    "shape": "dome",
+                    "membrane": {
+                        "thickness": 0.3e-3,
+                        "material": {"model": "mooney_rivlin", "c10": 0.02e6, "c01": 0.0},
+                        "bending": False,
+                    },
+                }
+            ],
+            "gas": {"initial_pressure_ratio": 0.3},
+            "loading": {"max_displacement": 1e-3, "increments": 1},
+        }
+    )
+    assert not res.converged
+    assert "bubbles[0]: the wall cannot hold dp0" in res.failure and "mass_safety" not in res.failure

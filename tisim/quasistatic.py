@@ -25,7 +25,7 @@ from .model import Model, build_model
 from .placement import gap_to_membranes, probe_gap
 from .result import Result
 from .runtime import init_taichi
-from .scene import Scene, load_scene
+from .scene import Scene, load_scene, wall_pressure_limit
 from .solver import (
     BALANCE_BONE,
     BALANCE_NONE,
@@ -71,6 +71,9 @@ def _lagrange_weight(states: list, i: int, t: float) -> float:
         if j != i:
             w *= (t - dj) / (states[i][0] - dj)
     return w
+
+
+WALL_STRETCH_LIMIT = 3.0  # wall stretch beyond which a failed inflation is the wall giving way (200 % strain)
 
 
 class QuasiStaticRun:
@@ -133,9 +136,12 @@ class QuasiStaticRun:
         u[: m.n_finger_nodes, 1] = 10.0 * np.ptp(finger_y) if len(finger_y) else 0.0  # finger out of the way
         dev.put("node_u", u)
         dev.set_params(ELEMS=0, PROBE=0)
-        stats = self._inflate_in(1, groups, dp0, self._save())
+        try:
+            stats = self._inflate_in(1, groups, dp0, self._save())
+        except NumericalFailure as exc:
+            raise self._wall_failure(dp0) or exc from None
         if not stats.converged:
-            raise NumericalFailure(self._not_converged("inflation", stats))
+            raise self._wall_failure(dp0) or NumericalFailure(self._not_converged("inflation", stats))
         area = dev.get("cell_area")
         self.inflated_area = area * m.cell_report_factor
         self.inflated_pressure = dev.get("cell_pressure")
@@ -144,6 +150,35 @@ class QuasiStaticRun:
             groups[c] = [GAS_ISENTROPIC, s.gas.atmospheric_pressure + dp0, area[m.cell_group == g].sum(), 0.0]
         dev.put("group_params", groups)
         dev.set_params(ELEMS=m.n_elems)
+
+    def _wall_failure(self, dp0: float) -> NumericalFailure | None:
+        """An inflation that failed with a wall stretched beyond WALL_STRETCH_LIMIT: the wall cannot
+        hold the pressure (a membrane's tension saturates, T -> k_T, while the load dp R grows with
+        the radius), said as such, with the closed-form limit of a circular cell; else None."""
+        m, s = self.model, self.scene
+        if not len(m.seg_nodes):
+            return None
+        x = m.node_X + self.dev.get("node_u")
+        stretch = np.linalg.norm(x[m.seg_nodes[:, 1]] - x[m.seg_nodes[:, 0]], axis=1) / m.seg_rest_length
+        stretch = np.where(np.isfinite(stretch), stretch, np.inf)
+        k = int(np.argmax(stretch))
+        if stretch[k] <= WALL_STRETCH_LIMIT:
+            return None
+        i = int(m.seg_cell[k])
+        b = s.bubbles[i]
+        limit = wall_pressure_limit(b)
+        known = (
+            f"; a free circular cell of this wall holds at most dp = 2 (c10 + c01) t0 / R0 = {limit:.4g} Pa "
+            f"({limit / s.gas.atmospheric_pressure:.3g} p_at)"
+            if limit is not None
+            else ""
+        )
+        return NumericalFailure(
+            f"{s.source}: bubbles[{i}]: the wall cannot hold dp0 = {dp0:.4g} Pa "
+            f"({s.gas.initial_pressure_ratio:g} p_at): its stretch grew without bound during inflation "
+            f"(to {stretch[k]:.3g})"
+            f"{known}; hint: lower gas.initial_pressure_ratio or stiffen bubbles[{i}].membrane"
+        )
 
     def _inflate_in(self, n: int, groups: np.ndarray, dp0: float, start: dict) -> IncrementStats:
         """Relax the cells at dp0 reached in n equal pressure steps. On a numerical failure

@@ -752,7 +752,30 @@ def check_geometry(scene: Scene) -> None:
     for (lo0, hi0, i0), (lo1, hi1, i1) in zip(spans, spans[1:]):
         if lo1 < hi0:
             _fail(ctx, f"bubbles[{i1}]", f"overlaps bubbles[{i0}] (x ranges [{lo0:g}, {hi0:g}] and [{lo1:g}, {hi1:g}])")
+    dp0 = scene.gas.initial_pressure_ratio * scene.gas.atmospheric_pressure
+    for i, bub in enumerate(scene.bubbles):
+        limit = wall_pressure_limit(bub)
+        if limit is not None and dp0 >= limit:
+            _fail(
+                ctx,
+                "gas.initial_pressure_ratio",
+                f"bubbles[{i}] (a free circle, R0 {bub.radius:g} m, wall {bub.membrane.thickness:g} m) holds at most "
+                f"dp = 2 (c10 + c01) t0 / R0 = {limit:.4g} Pa = {limit / scene.gas.atmospheric_pressure:.3g} p_at; "
+                f"expected a ratio below that, got {scene.gas.initial_pressure_ratio:g}",
+            )
     _check_meshable(scene)
+
+
+def wall_pressure_limit(bubble) -> float | None:
+    """The largest gauge pressure (Pa) a cell's wall can hold, where a closed form exists: a
+    free circular loop of mid-line radius R0 and wall t0 in plane strain, an incompressible
+    Mooney-Rivlin strip, is in equilibrium at dp lambda R0 = k_T (lambda - lambda^-3),
+    k_T = 2 (c10 + c01) t0, so dp = (k_T / R0)(1 - lambda^-4) < k_T / R0 for every stretch
+    (bending does not change a uniform ring's balance). None for other shapes."""
+    if bubble.shape != "circle":
+        return None
+    mat = bubble.membrane.material
+    return 2.0 * (mat.c10 + mat.c01) * bubble.membrane.thickness / bubble.radius
 
 
 def _check_meshable(scene: Scene) -> None:
