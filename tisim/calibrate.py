@@ -38,6 +38,7 @@ from typing import Callable
 import numpy as np
 
 from .result import atomic_write_text, load_fields, save_figure, strict_json, write_json  # noqa: F401 (strict_json: tools)
+from .outlock import locks_output
 from .scene import SceneError, load_scene, parse_yaml
 from .studyspec import Spec, assignments, load_spec
 from .sweep import Case, Workers, run_cases
@@ -298,6 +299,7 @@ def _suggest(trial, spec: Spec, fixed: dict) -> dict:
     return values
 
 
+@locks_output()
 def calibrate(
     spec_path,
     outdir,

@@ -398,16 +398,27 @@ def _schema(args) -> int:
 
 
 def _run(args) -> int:
-    from contextlib import nullcontext
-
-    from .progress import Progress
-    from .runs import RUN_KINDS, run
+    from .outlock import LOCK_NAME, output_lock
     from .scene import SceneError, load_scene
 
     scene = load_scene(args.scene, args.overrides)
     outdir = Path(args.outdir) if args.outdir else Path("out") / scene.name
-    if outdir.exists() and (not outdir.is_dir() or any(outdir.iterdir())) and not args.force:
-        raise SceneError(f"{outdir}: output folder exists and is not empty; use --force to overwrite or -o elsewhere")
+    if outdir.exists() and not outdir.is_dir():
+        raise SceneError(f"{outdir}: output folder is a file; choose another folder with -o")
+    with output_lock(outdir):  # one writer: a second run into this folder gets exit 2 naming this one
+        if any(p.name != LOCK_NAME for p in outdir.iterdir()) and not args.force:
+            raise SceneError(
+                f"{outdir}: output folder exists and is not empty; use --force to overwrite or -o elsewhere"
+            )
+        return _run_locked(args, scene, outdir)
+
+
+def _run_locked(args, scene, outdir: Path) -> int:
+    from contextlib import nullcontext
+
+    from .progress import Progress
+    from .runs import RUN_KINDS, run
+
     kind = RUN_KINDS[scene.loading.type]
     if kind.plot_process:
         from .plot_process import PlotProcess

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from .curves import stiffness
+from .outlock import locks_output
 from .result import atomic_write_text, save_figure, write_json
 from .scene import SceneError, load_scene
 from .sweep import Case, CaseResult, SceneSource, Workers, run_cases
@@ -153,6 +154,7 @@ def case_stiffness(case: CaseResult, kind: str, at_force: float | None) -> float
     return stiffness(case.displacement, case.force, kind, at_force)
 
 
+@locks_output()
 def minimize_stiffness(
     scene: SceneSource,
     param: str,

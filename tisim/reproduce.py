@@ -40,6 +40,7 @@ from . import __version__
 from .curves import displacement_at_force, secant_stiffness
 from .mesh.fingertip import INNER_SKIN, LAYER_NAMES, OUTER_SKIN, SOFT_TISSUE
 from .optimize import minimize_stiffness
+from .outlock import locks_output
 from .result import Fields, atomic_write_text, load_fields, write_json
 from .claims import BONE_ZONE, SceneSet, Setup, claims, default_study, prediction_counts
 from .scene import SceneError, load_scene
@@ -116,6 +117,7 @@ class _Runs:
         return done
 
 
+@locks_output()
 def reproduce(
     outdir,
     quick: bool = False,
@@ -184,6 +186,7 @@ def reproduce(
     return data
 
 
+@locks_output()
 def reproduce_all(
     outdir, quick: bool = False, jobs: int | None = None, scene_dir=None, progress=None, tick=None, force=False,
     scene_sets=SCENE_SETS,

@@ -28,6 +28,7 @@ from typing import Callable, Optional, Union
 import numpy as np
 
 from .result import CurveAccess, atomic_write_text, plot_force_displacement, save_figure
+from .outlock import locks_output
 from . import __version__
 from .scene import SceneError, load_scene, parse_yaml, scene_to_dict
 
@@ -392,6 +393,7 @@ def _run_case(scene: SceneSource, assignments: list[str], outdir: str):
     return outcome.summary, outcome.history
 
 
+@locks_output()
 def sweep(
     scene: SceneSource,
     params: list,
