@@ -166,3 +166,16 @@ def test_valid_outlines_pass_the_crossing_check():
     ring = np.array(concave + concave[:1])
     assert outline_crossing(ring) is None
     assert outline_crossing(np.array(FIGURE_EIGHT + FIGURE_EIGHT[:1])) == (0, 2)
+
+
+def test_unbounded_work_is_refused_with_an_estimate_and_can_be_allowed_on_purpose():
+    """loading.increments 1e9 (or a stepped sine down to 0.01 Hz) asks for years of run time:
+    exit 2 naming the key and the estimate, unless solver.max_estimated_hours allows it."""
+    with pytest.raises(
+        SceneError, match=r"loading\.increments: 1000000000 increments ask for about .* h .*max_estimated"
+    ):
+        load_scene(SCENES / "single_bubble.yaml", ["loading.increments=1000000000"])
+    load_scene(SCENES / "single_bubble.yaml", ["loading.increments=1000000000", "solver.max_estimated_hours=1e9"])
+    with pytest.raises(SceneError, match=r"vibration\.excitation\.frequencies: 2 frequencies of .* ask for about"):
+        load_scene(SCENES / "vibration_single.yaml", ["vibration.excitation.frequencies=[0.01, 100]"])
+    load_scene(SCENES / "vibration_single.yaml")  # the shipped 18-band spectrum: minutes, accepted

@@ -303,6 +303,14 @@ class Solver:
         1.0e-3, "relative imbalance of the reported force (bone reaction vs contact force)", "", lo=0.0, lo_open=True
     )
     max_steps: int = _f(200000, "dynamic relaxation steps allowed per increment", "", lo=1)
+    max_estimated_hours: float = _f(
+        12.0,
+        "largest run time a scene may ask for, estimated before it runs (increments, frequencies, cycles); "
+        "raise it to run a longer job on purpose",
+        "h",
+        lo=0.0,
+        lo_open=True,
+    )
     check_interval: int = _f(50, "steps per kernel call between convergence checks", "", lo=1)
     mass_safety: float = _f(
         1.25,
@@ -786,9 +794,10 @@ def _check_meshable(scene: Scene) -> None:
     from .mesh.section import section_mesh
 
     h, ft = scene.mesh.element_size, scene.fingertip
+    n_parts = 0  # elements and wall segments: the work of one step
     if ft is not None:
         try:
-            section_mesh(ft, h, scene.half)
+            n_parts += len(section_mesh(ft, h, scene.half).elem_nodes)
         except MeshFileError as exc:
             _fail(scene.source, "fingertip.mesh_file", str(exc))
         except ValueError as exc:
@@ -800,6 +809,56 @@ def _check_meshable(scene: Scene) -> None:
             _fail(scene.source, f"bubbles[{i}]", str(exc))
         if n_nodes > MAX_ELEMENTS:
             _fail(scene.source, "mesh.element_size", f"bubbles[{i}] would get over {MAX_ELEMENTS:.0e} segments")
+        n_parts += n_nodes
+    _check_work(scene, n_parts)
+
+
+# A run's time, estimated before it runs from what the scene asks for (docs/performance.md: the
+# default curve takes ~1,000 relaxation steps per increment at ~50-100 ns per element-step plus a
+# few microseconds per step on small meshes; the vibration scenes' step is ~4e-7 s)
+STEPS_PER_INCREMENT = 1000
+STEP_FIXED_S = 3e-6  # s per step, whatever the mesh
+STEP_PER_PART_S = 1e-7  # s per element or wall segment per step
+DYNAMIC_STEP_S = 4e-7  # s of simulated time per explicit step (contact-limited)
+
+
+def estimated_work(scene: Scene, n_parts: int) -> tuple[float, str, str]:
+    """(estimated hours, the key that asks for most of the work, what it asks for) of a scene with
+    n_parts elements and wall segments."""
+    per_step = STEP_FIXED_S + STEP_PER_PART_S * n_parts
+    load = scene.loading
+    steps = (load.increments + 2) * STEPS_PER_INCREMENT  # + inflation and placement
+    key, what = "loading.increments", f"{load.increments} increments"
+    if load.type == "vibration":
+        ex = scene.vibration.excitation
+        if ex.type != "time_series":
+            freqs = [ex.frequency] if ex.type == "sine" else (list(ex.frequencies) or list(ISO_BANDS_HZ))
+            cycles = ex.discard_cycles + ex.fit_cycles + ex.ramp_cycles
+            simulated = sum(cycles / f + ex.settle_time for f in freqs)
+            if scene.vibration.compare_bare and scene.bubbles:
+                simulated *= 2
+            dyn = simulated / DYNAMIC_STEP_S
+            if dyn > steps:
+                key = (
+                    "vibration.excitation.frequencies"
+                    if ex.type == "stepped_sine"
+                    else "vibration.excitation.frequency"
+                )
+                what = f"{len(freqs)} frequencies of {cycles:g} cycles ({simulated:.3g} s simulated)"
+            steps += dyn
+    return steps * per_step / 3600.0, key, what
+
+
+def _check_work(scene: Scene, n_parts: int) -> None:
+    hours, key, what = estimated_work(scene, n_parts)
+    limit = scene.solver.max_estimated_hours
+    if hours > limit:
+        _fail(
+            scene.source,
+            key,
+            f"{what} ask for about {hours:.3g} h on {n_parts} elements and segments (estimated); expected at most "
+            f"solver.max_estimated_hours = {limit:g} h (raise it to run this on purpose)",
+        )
 
 
 def _check_vibration(scene: Scene) -> None:
