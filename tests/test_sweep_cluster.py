@@ -48,3 +48,35 @@ def test_unreachable_scheduler_is_a_clear_input_error(tmp_path):
     pytest.importorskip("distributed")
     with pytest.raises(SceneError, match="--scheduler tcp://127.0.0.1:9: cannot connect"):
         sweep(SCENES / "single_bubble.yaml", PARAMS[:1], tmp_path, overrides=COARSE, scheduler="tcp://127.0.0.1:9")
+
+
+@pytest.mark.parametrize("scene", ["single_bubble.yaml", "own_mesh.yaml"])
+def test_workers_that_do_not_share_the_clients_disk_or_folder(tmp_path, monkeypatch, scene):
+    """The client in one folder with a relative scene path and a relative output folder, the
+    workers in another working directory: the scene goes to the workers as data, the case
+    folders come back and are written by the client; the workers' folder stays empty. An own
+    mesh file travels with its scene. (Before, the workers got the scene's relative path: "cannot
+    read file".)"""
+    import os
+    import shutil
+
+    distributed = pytest.importorskip("distributed")
+    client_dir, worker_dir = tmp_path / "client", tmp_path / "worker"
+    client_dir.mkdir()
+    worker_dir.mkdir()
+    shutil.copy(SCENES / scene, client_dir / "cell.yaml")
+    shutil.copytree(SCENES / "meshes", client_dir / "meshes")
+    monkeypatch.chdir(client_dir)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with distributed.Client(cluster.scheduler_address) as c:
+            c.run(os.chdir, str(worker_dir))
+        res = sweep("cell.yaml", PARAMS[:1], "out", overrides=COARSE, scheduler=cluster.scheduler_address)
+    assert len(res.cases) == 3 and all(case.converged for case in res.cases)
+    for case in res.cases:
+        folder = client_dir / "out" / case.case.name
+        assert case.outdir.resolve() == folder.resolve()
+        assert (folder / "summary.json").exists() and (folder / "history.csv").exists()
+    assert list(worker_dir.iterdir()) == []
+    # a rerun reads every case back (the record names the client's scene, not the worker's copy)
+    again = sweep("cell.yaml", PARAMS[:1], "out", overrides=COARSE, scheduler="tcp://127.0.0.1:9")
+    assert all(case.reused for case in again.cases)

@@ -13,6 +13,7 @@ compiled kernels for the cases it gets.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import itertools
 import json
@@ -27,10 +28,10 @@ from typing import Callable, Optional, Union
 
 import numpy as np
 
-from .result import CurveAccess, atomic_write_text, plot_force_displacement, save_figure
+from .result import CurveAccess, atomic_write_text, plot_force_displacement, save_figure, write_json
 from .outlock import locks_output
 from . import __version__
-from .scene import SceneError, load_scene, parse_yaml, scene_to_dict
+from .scene import Scene, SceneError, load_scene, parse_yaml, scene_to_dict
 
 SceneSource = Union[str, Path, dict]
 
@@ -186,8 +187,8 @@ def run_cases(
     worker processes (default: the number of cores), or with `scheduler` (a Dask
     distributed scheduler address, e.g. tcp://host:8786) on that cluster's workers. Each
     case gets solver.threads = cores // jobs (1 on a cluster) unless it sets
-    solver.threads itself. The output folder must be visible to the workers (a shared
-    file system). With `resume`, a case whose folder already holds a complete run of the
+    solver.threads itself. A cluster's workers need not see this disk: each case goes to
+    them as data (`case_payload`) and its folder comes back as data. With `resume`, a case whose folder already holds a complete run of the
     same scene is read back instead of rerun (interrupted sweeps continue where they
     stopped); a folder holding a complete run of anything else raises SceneError unless
     `force`. `workers`: a `Workers` pool to run on instead of a pool of this call's own
@@ -225,11 +226,18 @@ def run_cases(
         if progress:
             progress(done, len(cases), results[i])
 
-    args = {i: (_picklable(plans[i][0].scene), plans[i][1], str((outdir / plans[i][0].name).resolve())) for i in todo}
     first = len(cases) - len(todo) + 1
     if scheduler:
-        _run_on_cluster(scheduler, args, first, finished)
+        # the cluster's workers need not share this disk: each case goes as data (the validated
+        # scene and the files it reads) and comes back as data, written here
+        payloads = {i: case_payload(plans[i][2]) for i in todo}
+
+        def written(done, i, summary, history, files):
+            finished(done, i, *write_case(outdir / cases[i].name, summary, history, files))
+
+        _run_on_cluster(scheduler, payloads, first, written)
         return results
+    args = {i: (_picklable(plans[i][0].scene), plans[i][1], str((outdir / plans[i][0].name).resolve())) for i in todo}
     if workers is not None:
         _collect(workers, args, first, finished)
     else:
@@ -304,7 +312,7 @@ def _run_on_cluster(address: str, args: dict, first: int, finished) -> None:
     except (OSError, TimeoutError) as exc:
         raise SceneError(f"--scheduler {address}: cannot connect to a Dask scheduler there ({exc})") from None
     with client:
-        futures = {client.submit(_run_case, *a, pure=False, key=f"tisim-case-{i}"): i for i, a in args.items()}
+        futures = {client.submit(_run_case_remote, a, pure=False, key=f"tisim-case-{i}"): i for i, a in args.items()}
         for done, fut in enumerate(dask_completed(futures), first):
             finished(done, futures[fut], *fut.result())
 
@@ -381,6 +389,71 @@ def _read_columns(path: Path) -> dict:
 
 def _picklable(scene: SceneSource):
     return str(scene) if isinstance(scene, Path) else scene
+
+
+def case_payload(scene: Scene) -> dict:
+    """A validated case as data for a worker that may not see this disk: the scene and the bytes
+    of every file it reads (an own mesh, a measured excitation), keyed by the path the scene names."""
+    files = {}
+    if scene.fingertip is not None and scene.fingertip.mesh_file is not None:
+        files[scene.fingertip.mesh_file] = Path(scene.fingertip.mesh_file).read_bytes()
+    ex = scene.vibration.excitation if scene.loading.type == "vibration" else None
+    if ex is not None and ex.type == "time_series":
+        path = Path(ex.file) if Path(ex.file).is_absolute() else Path(scene.source).parent / ex.file
+        files["excitation"] = path.read_bytes()
+    return {"scene": scene, "files": files}
+
+
+def _run_case_remote(payload: dict):
+    """Cluster worker: run one case from its payload in a private temporary folder and return
+    (summary, history, the folder's files as {relative path: bytes}); nothing of the client's
+    disk is read or written here."""
+    import tempfile
+
+    from .runs import run
+
+    scene = payload["scene"]
+    with tempfile.TemporaryDirectory(prefix="tisim-case-") as tmp:
+        tmp = Path(tmp)
+        ft, vib = scene.fingertip, scene.vibration
+        if ft is not None and ft.mesh_file is not None:
+            local = tmp / "input" / Path(ft.mesh_file).name
+            local.parent.mkdir()
+            local.write_bytes(payload["files"][ft.mesh_file])
+            ft = dataclasses.replace(ft, mesh_file=str(local))
+        if "excitation" in payload["files"]:
+            local = tmp / "input" / "excitation.csv"
+            local.parent.mkdir(exist_ok=True)
+            local.write_bytes(payload["files"]["excitation"])
+            vib = dataclasses.replace(vib, excitation=dataclasses.replace(vib.excitation, file=str(local)))
+        out = tmp / "case"
+        outcome = run(dataclasses.replace(scene, fingertip=ft, vibration=vib), out)
+        outcome.write(out)
+        # the record names the client's files, not the worker's copies (a rerun compares them)
+        summary = {**outcome.summary, "scene_parameters": scene_to_dict(scene)}
+        write_json(out / "summary.json", summary)
+        files = {str(f.relative_to(out)): f.read_bytes() for f in sorted(out.rglob("*")) if f.is_file()}
+    return summary, outcome.history, files
+
+
+def write_case(folder: Path, summary: dict, history: dict, files: dict) -> tuple[dict, dict]:
+    """Write a case a cluster worker ran into `folder` (summary.json last: its presence marks a
+    complete case) and return (summary, history)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "summary.json").unlink(missing_ok=True)
+    for rel, data in files.items():
+        if rel != "summary.json":
+            target = folder / rel
+            target.parent.mkdir(parents=True, exist_ok=True)
+            tmp = target.with_name(f".{target.name}.tmp{os.getpid()}")
+            tmp.write_bytes(data)
+            os.replace(tmp, target)
+    if "summary.json" in files:
+        target = folder / "summary.json"
+        tmp = target.with_name(f".summary.json.tmp{os.getpid()}")
+        tmp.write_bytes(files["summary.json"])
+        os.replace(tmp, target)
+    return summary, history
 
 
 def _run_case(scene: SceneSource, assignments: list[str], outdir: str):
