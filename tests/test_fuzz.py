@@ -228,3 +228,79 @@ def test_oversized_and_binary_files_exit_2(tmp_path):
     assert rc == 2 and len(out.strip().splitlines()) == 1
     with pytest.raises(SceneError):
         load_scene(tmp_path)  # a folder
+
+
+MM = 1e-3
+
+
+@st.composite
+def geometry_scene(draw) -> tuple[str, dict]:
+    """(class, scene dict) with random geometry: a polyline cell (valid or crossing), one to
+    three domes at random places and sizes, or a random fingertip section and bone."""
+    kind = draw(st.sampled_from(["polyline", "domes", "section"]))
+    if kind == "polyline":
+        n = draw(st.integers(3, 8))
+        pts = [[draw(st.floats(-6.0, 6.0)) * MM, draw(st.floats(0.15, 6.0)) * MM] for _ in range(n)]
+        bub = {"shape": "polyline", "points": pts, "base": draw(st.sampled_from(["free", "seams"]))}
+        return kind, {"mesh": {"element_size": 1.0 * MM}, "bubbles": [bub]}
+    if kind == "domes":
+        domes = [
+            {
+                "shape": "dome",
+                "width": draw(st.floats(0.5, 16.0)) * MM,
+                "height": draw(st.floats(0.2, 9.0)) * MM,
+                "center_x": draw(st.floats(-12.0, 12.0)) * MM,
+                "base": draw(st.sampled_from(["free", "seams", "bonded"])),
+            }
+            for _ in range(draw(st.integers(1, 3)))
+        ]
+        return kind, {"mesh": {"element_size": 1.0 * MM}, "bubbles": domes}
+    ft = {
+        "width": draw(st.floats(3.0, 30.0)) * MM,
+        "height": draw(st.floats(3.0, 30.0)) * MM,
+        "bone": {
+            "width": draw(st.floats(0.5, 12.0)) * MM,
+            "height": draw(st.floats(0.5, 10.0)) * MM,
+            "offset_y": draw(st.floats(-6.0, 6.0)) * MM,
+        },
+    }
+    return kind, {"mesh": {"element_size": 1.0 * MM}, "fingertip": ft}
+
+
+def test_fuzzed_geometry_is_valid_and_meshes_or_exits_2_with_one_line(tmp_path):
+    """Random outlines (crossing ones among them), bubble placements and sizes, section and bone
+    dimensions: each is either refused by `tisim validate` with one line (nothing written by
+    `tisim run`), or valid and builds its model; a crossing outline is never valid."""
+    from tisim.mesh.bubble import outline_crossing
+    import numpy as np
+
+    tally: Counter = Counter()
+
+    @settings(max_examples=300, deadline=None, derandomize=True, database=None,
+              suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])  # fmt: skip
+    @given(geometry_scene())
+    def check(case):
+        kind, doc = case
+        k = sum(tally.values())
+        path = tmp_path / f"geo{k}.yaml"
+        path.write_text(yaml.safe_dump(doc))
+        rc, stdout, stderr = _cli("validate", str(path))
+        assert rc in (0, 2), f"{kind} {doc}: validate exit {rc}: {stdout}{stderr}"
+        if kind == "polyline":
+            pts = np.array(doc["bubbles"][0]["points"])
+            if outline_crossing(np.concatenate([pts, pts[:1]])) is not None:
+                assert rc == 2 and "crosses or touches itself" in stdout, f"{doc}: {stdout}"
+        if rc == 2:
+            assert len(stdout.strip().splitlines()) == 1, stdout
+            out = tmp_path / f"geo_out{k}"
+            rc_run, _, err = _cli("run", str(path), "-o", str(out))
+            assert rc_run == 2 and len(err.strip().splitlines()) == 1 and not out.exists(), err
+            tally[f"{kind}: exit 2"] += 1
+        else:
+            build_model(load_scene(path))
+            tally[f"{kind}: valid"] += 1
+
+    check()
+    print(f"fuzzed geometry: {dict(sorted(tally.items()))}")
+    for kind in ("polyline", "domes", "section"):
+        assert tally[f"{kind}: exit 2"] > 0 and tally[f"{kind}: valid"] > 0, tally
