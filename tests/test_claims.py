@@ -1,4 +1,4 @@
-"""The study's claims file (scenes/reproduction/study_claims.yaml, read by tisim.claims) without a
+"""The study's claims file (tisim/studies/wu2012_claims.yaml, read by tisim.claims) without a
 simulation: it gives the rows of a real quick reproduction exactly, its rule parameters decide the
 verdicts, and a malformed file is one error line naming file, key and expectation.
 

@@ -1,4 +1,4 @@
-"""The study's claims as data: `scenes/reproduction/study_claims.yaml`, its measures and its rules.
+"""The study's claims as data: `tisim/studies/wu2012_claims.yaml`, its measures and its rules.
 
 The claims file says what the study reports and how ours is judged against it; this module
 holds only the generic parts it names:
@@ -29,11 +29,7 @@ import numpy as np
 from .mesh.fingertip import LAYER_NAMES
 from .scene import SceneError, _fail, parse_yaml
 
-_CLAIMS = Path("reproduction") / "study_claims.yaml"
-# the checkout's scenes folder beside the package, else ./scenes (an installed package run from a
-# checkout or a copy of its scenes, as `tisim reproduce` finds its scenes)
-_CHECKOUT = Path(__file__).resolve().parents[1] / "scenes" / _CLAIMS
-STUDY_FILE = _CHECKOUT if _CHECKOUT.is_file() else Path.cwd() / "scenes" / _CLAIMS
+STUDY_FILE = Path(__file__).resolve().parent / "studies" / "wu2012_claims.yaml"  # package data
 BONE_ZONE = 1.0e-3  # m: the study reports a strain peak at the bone interface and one inside the tissue
 CALIBRATED = " (calibrated)"  # verdict suffix of a row a scene set was fitted to (prediction_counts skips it)
 VERDICTS = ("agree", "partly", "disagree")

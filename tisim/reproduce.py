@@ -16,7 +16,7 @@
    dp0 = 0, the study's minimum-stiffness pressure and ours;
 4. writes the figures, `reproduction.json` (every number) and `report.md` (one
    row per claim of the study, with its value, ours and a verdict). The setups, scene
-   sets, claims and verdict rules are data: scenes/reproduction/study_claims.yaml
+   sets, claims and verdict rules are data: tisim/studies/wu2012_claims.yaml
    (`tisim.claims`).
 
 Both configurations run as half models (the single bubble is centred on the
@@ -51,7 +51,7 @@ class ReproductionError(RuntimeError):
     """A run the comparison needs did not converge (its summary.json says why)."""
 
 
-STUDY = default_study()  # scenes/reproduction/study_claims.yaml: setups, scene sets, claims
+STUDY = default_study()  # tisim/studies/wu2012_claims.yaml: setups, scene sets, claims
 REFERENCE_FORCE = STUDY.reference_force  # N/m
 SETUPS = STUDY.setups  # Setup: the literature scene files
 SCENE_SETS = STUDY.scene_sets

@@ -188,10 +188,10 @@ def run_cases(
     distributed scheduler address, e.g. tcp://host:8786) on that cluster's workers. Each
     case gets solver.threads = cores // jobs (1 on a cluster) unless it sets
     solver.threads itself. A cluster's workers need not see this disk: each case goes to
-    them as data (`case_payload`) and its folder comes back as data. With `resume`, a case whose folder already holds a complete run of the
-    same scene is read back instead of rerun (interrupted sweeps continue where they
-    stopped); a folder holding a complete run of anything else raises SceneError unless
-    `force`. `workers`: a `Workers` pool to run on instead of a pool of this call's own
+    them as data (`case_payload`) and its folder comes back as data. With `resume`, a case
+    whose folder already holds a complete run of the same scene is read back instead of
+    rerun (interrupted sweeps continue where they stopped); a folder holding a complete run
+    of anything else raises SceneError unless `force`. `workers`: a `Workers` pool to run on instead of a pool of this call's own
     (its size then sets the threads per case, as other calls may share it)."""
     outdir = Path(outdir)
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(cases))) if cases else 1
@@ -397,8 +397,8 @@ def case_payload(scene: Scene) -> dict:
     files = {}
     if scene.fingertip is not None and scene.fingertip.mesh_file is not None:
         files[scene.fingertip.mesh_file] = Path(scene.fingertip.mesh_file).read_bytes()
-    ex = scene.vibration.excitation if scene.loading.type == "vibration" else None
-    if ex is not None and ex.type == "time_series":
+    ex = scene.vibration.excitation  # read only by a run that shakes the plate with it
+    if ex.type == "time_series" and ex.file:
         path = Path(ex.file) if Path(ex.file).is_absolute() else Path(scene.source).parent / ex.file
         files["excitation"] = path.read_bytes()
     return {"scene": scene, "files": files}

@@ -1,6 +1,7 @@
 # The study's claims and how `tisim reproduce` judges ours against them (read by tisim/claims.py).
 # The study: Med. Eng. Phys. 34(3):386-393 (2012); "Results" and "Discussion" are its sections 3 and 4.
-# Not a scene (hence this folder: `tisim validate scenes/*.yaml` checks the scenes).
+# Package data (pyproject.toml), so that an installed tisim finds it; the scenes it names are read
+# from the scenes folder (`tisim reproduce --scenes`).
 #
 # Each claim names a measure (numbers computed from a scene set's reproduction record, tisim/claims.py
 # MEASURES) with its arguments, and a rule (the verdict from those numbers, RULES) with its parameters.
