@@ -191,8 +191,9 @@ def run_cases(
     them as data (`case_payload`) and its folder comes back as data. With `resume`, a case
     whose folder already holds a complete run of the same scene is read back instead of
     rerun (interrupted sweeps continue where they stopped); a folder holding a complete run
-    of anything else raises SceneError unless `force`. `workers`: a `Workers` pool to run on instead of a pool of this call's own
-    (its size then sets the threads per case, as other calls may share it)."""
+    of anything else raises SceneError unless `force`. `workers`: a `Workers` pool to run
+    on instead of a pool of this call's own (its size then sets the threads per case, as
+    other calls may share it)."""
     outdir = Path(outdir)
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(cases))) if cases else 1
     threads = 1 if scheduler else threads_per_case(workers.jobs if workers is not None else jobs)
