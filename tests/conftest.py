@@ -13,7 +13,7 @@ from tisim.kernels import diag as D
 from tisim.model import SolidPart, assemble
 from tisim.runtime import init_taichi
 from tisim.scene import load_scene
-from tisim.solver import Relaxation, configure_device, evaluate
+from tisim.solver import Relaxation, configure_device, residual
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "scenes"
@@ -70,14 +70,11 @@ class Harness:
 
     def residual(self, u):
         """r = f_ext - f_int (N/m per node) and the diag array at displacement u."""
-        self.set_u(u)
-        self.dev.put("diag", np.zeros(D.DIAG_SIZE))  # step counter 0: contact search runs
-        diag = evaluate(self.dev)
-        return self.dev.get("node_r"), diag
+        res = residual(self.dev, u)
+        return res.node_r, res.diag
 
     def potential(self, u) -> float:
-        r, dg = self.residual(u)
-        return dg[D.D_SE] + dg[D.D_CONTACT_E] + dg[D.D_GAS_E]
+        return residual(self.dev, u).potential
 
     def solve(self, u_start, context="test"):
         self.set_u(u_start)

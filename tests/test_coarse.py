@@ -11,7 +11,9 @@ from test_contact import block_on_plate
 from test_masses import LE, MR, deformed, fd_tangent, node_bound
 from tisim.coarse import hat_modes
 from tisim.device import node_mode_tables
-from tisim.kernels import step as K
+from tisim.kernels import launch as L
+from tisim.kernels import relaxation as R
+from tisim.kernels import update as U
 from tisim.kernels import params as P
 from block_mesh import block_mesh
 from tisim.model import build_model
@@ -55,7 +57,7 @@ def test_the_step_kernels_mode_tables_hold_the_same_phi_node_major_and_by_group(
     m = build_model(load_scene(SCENES / "single_bubble.yaml"))
     modes = hat_modes(m, 4e-3)
     t = node_mode_tables(m.n_nodes, modes.entry_start, modes.entry_dof, modes.entry_weight)
-    width = K.NODE_MODES
+    width = U.NODE_MODES
     node_mode = t["node_mode"].reshape(2 * m.n_nodes, width)
     node_weight = t["node_mode_weight"].reshape(2 * m.n_nodes, width)
     phi = np.zeros((2 * m.n_nodes, modes.n_modes))
@@ -177,7 +179,7 @@ def test_contact_share_joins_the_modes_that_move_contact_nodes():
     h.set_u(u)
     h.relax.reset_motion()
     h.relax.update_masses()
-    before = h.dev.get("mode_state")[:, K.MODE_INV_MASS]
+    before = h.dev.get("mode_state")[:, R.MODE_INV_MASS]
     fine_before = h.dev.get("node_inv_mass")
     # the masses the solver set: fine nodes from the bound plus the rows of K Phi, modes from their rows
     extra, mode_row = h.relax.coarse.rows(h.dev.get("elem_tangent"))
@@ -185,7 +187,7 @@ def test_contact_share_joins_the_modes_that_move_contact_nodes():
     k = h.dev.get("node_stiffness") + extra
     np.testing.assert_allclose(fine_before, ~model.node_fixed * (4.0 / (safety * k))[:, None], rtol=1e-12)
     np.testing.assert_allclose(before, 4.0 / (safety * mode_row), rtol=1e-12)
-    K.launch_advance(h.dev, 1)
+    L.launch_advance(h.dev, 1)
     c = h.dev.get("node_contact_k")
     touching = np.zeros(model.n_nodes, bool)
     touching[bottom] = u[bottom, 1] < 0.0
@@ -201,10 +203,10 @@ def test_contact_share_joins_the_modes_that_move_contact_nodes():
     state = h.dev.get("mode_state")
     r = h.dev.get("node_r").ravel()
     np.testing.assert_allclose(
-        state[:, K.MODE_G], phi.T @ r, rtol=1e-12, atol=1e-12 * (np.abs(phi.T) @ np.abs(r)).max()
+        state[:, R.MODE_G], phi.T @ r, rtol=1e-12, atol=1e-12 * (np.abs(phi.T) @ np.abs(r)).max()
     )
-    np.testing.assert_allclose(state[:, K.MODE_C], np.abs(phi).T @ np.repeat(c, 2), rtol=1e-12)
-    after = state[:, K.MODE_INV_MASS]
+    np.testing.assert_allclose(state[:, R.MODE_C], np.abs(phi).T @ np.repeat(c, 2), rtol=1e-12)
+    after = state[:, R.MODE_INV_MASS]
     np.testing.assert_allclose(1.0 / after, 1.0 / before + need, rtol=1e-12)
     assert np.any(need > 0) and np.any(need == 0)
     fine_after = h.dev.get("node_inv_mass")

@@ -77,7 +77,7 @@ def test_the_step_flags_a_non_finite_node_and_keeps_its_state(bad):
     from test_contact import block_on_plate
 
     from tisim.kernels import diag as D
-    from tisim.kernels import step as K
+    from tisim.kernels import launch as L
 
     model, h, sides = block_on_plate()
     node = int(sides["bottom"][2])  # a free node
@@ -86,12 +86,12 @@ def test_the_step_flags_a_non_finite_node_and_keeps_its_state(bad):
     h.relax.reset_motion()
     h.relax.update_masses()
     h.dev.set_params(MODES=0)  # no coarse modes: they would carry the NaN to every node they move
-    K.launch_advance(h.dev, 1)
+    L.launch_advance(h.dev, 1)
     assert h.dev.get("diag")[D.D_NONFINITE] == 0.0  # a clean step first
     u = h.dev.get("node_u")
     u[node, 1] = bad
     h.set_u(u)
-    K.launch_advance(h.dev, 1)
+    L.launch_advance(h.dev, 1)
     flagged = int(h.dev.get("diag")[D.D_NONFINITE]) - 1
     near = set(model.elem_nodes[(model.elem_nodes == node).any(1)].ravel())
     assert flagged in near
@@ -101,12 +101,12 @@ def test_the_step_flags_a_non_finite_node_and_keeps_its_state(bad):
 def test_the_non_finite_bit_test_separates_inf_and_nan_from_every_finite_double(taichi_cpu):
     import taichi as ti
 
-    from tisim.kernels.step import _nonfinite
+    from tisim.kernels.update import nonfinite
 
     @ti.kernel
     def flags(x: ti.types.ndarray(), out: ti.types.ndarray()):
         for i in range(x.shape[0]):
-            out[i] = int(_nonfinite(x[i]))
+            out[i] = int(nonfinite(x[i]))
 
     finite = [0.0, -0.0, 1.0, -2.5, 5e-324, -2.2e-308, 1e308, -np.finfo(float).max, np.finfo(float).max]
     x = np.array(finite + [np.inf, -np.inf, np.nan, -np.nan])

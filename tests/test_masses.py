@@ -8,7 +8,7 @@ import pytest
 from conftest import SCENES, Harness, block_model
 from test_contact import H as H_PLATE
 from test_contact import block_on_plate
-from tisim.kernels import step as K
+from tisim.kernels import launch as L
 from tisim.kernels import params as P
 from block_mesh import block_mesh
 from tisim.scene import LinearElastic, MooneyRivlin
@@ -103,7 +103,7 @@ def test_contact_mass_joins_only_the_nodes_in_contact(friction):
         hs.relax.update_masses()
         hs.dev.set_params(CONTACT_MASS=contact_mass)
         before = hs.dev.get("node_inv_mass")
-        K.launch_advance(hs.dev, 1)
+        L.launch_advance(hs.dev, 1)
         after = hs.dev.get("node_inv_mass")
         free = before > 0
         expect = before.copy()

@@ -16,7 +16,7 @@ import taichi as ti
 from barrier_probe import run_probe
 from conftest import SCENES, Harness
 from tisim.kernels import diag as D
-from tisim.kernels import step as K
+from tisim.kernels import launch as L
 from tisim.kernels import params as P
 from tisim.model import build_model
 from tisim.scene import load_scene
@@ -112,7 +112,7 @@ def test_two_threads_follow_the_one_thread_relaxation_to_round_off(pair):
         h.set_u(u)
         h.relax.reset_motion()
         h.relax.update_masses()
-        K.launch_advance(h.dev, 300)
+        L.launch_advance(h.dev, 300)
     d1, d2 = one.dev.get("diag"), two.dev.get("diag")
     assert d1[D.D_STEPS] == d2[D.D_STEPS] == 300.0
     assert d1[D.D_THREADS_LOST] == d2[D.D_THREADS_LOST] == 0.0

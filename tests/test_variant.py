@@ -4,7 +4,7 @@ exactly when the parameters need its code, and combinations no variant covers ar
 import numpy as np
 import pytest
 
-from tisim.kernels import step as K
+from tisim.kernels import launch as L
 
 from tisim.kernels import params as P
 from tisim.kernels import variant as V
@@ -12,7 +12,7 @@ from tisim.kernels import variant as V
 
 def _params(**kw):
     fparams, iparams = np.zeros(P.N_FPARAMS), np.zeros(P.N_IPARAMS, np.int32)
-    iparams[P.I_DAMPING] = K.DAMP_ADAPTIVE
+    iparams[P.I_DAMPING] = P.DAMP_ADAPTIVE
     iparams[P.I_MODES] = 12
     for key, value in kw.items():
         if key in P.FLOAT_SLOTS:
@@ -23,7 +23,7 @@ def _params(**kw):
 
 
 def test_the_relaxation_without_friction_or_probe_is_the_plain_variant():
-    assert K.step_variant(*_params()) == 0
+    assert L.step_variant(*_params()) == 0
 
 
 @pytest.mark.parametrize(
@@ -32,18 +32,18 @@ def test_the_relaxation_without_friction_or_probe_is_the_plain_variant():
         ({"MU": 0.3}, V.FRICTION),
         ({"PROBE_R": 2e-3}, V.PROBE),  # a probe in the scene, not yet pressed
         ({"PROBE": 1, "PROBE_R": 2e-3, "MU": 0.1}, V.PROBE | V.FRICTION),
-        ({"DYNAMIC": 1, "MODES": 0, "DAMPING": K.DAMP_FIXED, "BETA": 1e-5}, V.DYNAMIC),
+        ({"DYNAMIC": 1, "MODES": 0, "DAMPING": P.DAMP_FIXED, "BETA": 1e-5}, V.DYNAMIC),
     ],
 )
 def test_each_bit_follows_its_parameter(kw, bits):
-    assert K.step_variant(*_params(**kw)) == bits
-    assert K.step_variant(*_params(**kw), viscous="DYNAMIC" in kw) == bits | (V.VISCOUS if "DYNAMIC" in kw else 0)
+    assert L.step_variant(*_params(**kw)) == bits
+    assert L.step_variant(*_params(**kw), viscous="DYNAMIC" in kw) == bits | (V.VISCOUS if "DYNAMIC" in kw else 0)
 
 
 @pytest.mark.parametrize(
     "kw, viscous, match",
     [
-        ({"DYNAMIC": 1, "DAMPING": K.DAMP_FIXED}, False, "without coarse modes"),  # modes still on
+        ({"DYNAMIC": 1, "DAMPING": P.DAMP_FIXED}, False, "without coarse modes"),  # modes still on
         ({"DYNAMIC": 1, "MODES": 0}, False, "adaptive damping"),
         ({"BETA": 1e-5}, False, "need DYNAMIC"),
         ({"BONE_RIGID": 1}, False, "need DYNAMIC"),
@@ -52,4 +52,4 @@ def test_each_bit_follows_its_parameter(kw, bits):
 )
 def test_combinations_no_variant_covers_are_refused(kw, viscous, match):
     with pytest.raises(RuntimeError, match=match):
-        K.step_variant(*_params(**kw), viscous=viscous)
+        L.step_variant(*_params(**kw), viscous=viscous)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import ctypes
 import inspect
+from dataclasses import fields
 
 import numpy as np
 import taichi as ti
@@ -20,7 +21,9 @@ from taichi.lang import impl
 from taichi.lang.util import to_numpy_type
 
 from .kernels import diag as D
-from .kernels import step as K
+from .kernels import arrays as A
+from .kernels import relaxation as R
+from .kernels import update as U
 from .kernels import params as P
 from .enums import N_KINDS
 from .kernels.contact import n_boxes_of
@@ -28,68 +31,12 @@ from .kernels.solid import LANES, law_mask
 from .model import Model
 from .runtime import register_array_owner
 
-# float arrays whose last axis is a small vector in the kernels
-_VECTOR = {
-    "node_X",
-    "node_u",
-    "node_v",
-    "node_r",
-    "node_r_prev",
-    "node_inv_mass",
-    "slot_force",
-    "lane_grad",
-    "lane_weight",
-    "lane_dX",
-    "lane_area0",
-    "lane_params",
-    "hinge_rest",
-    "cell_origin",
-    "group_params",
-    "node_normal",
-    "elem_visc_S",
-    "elem_visc_Q",
-    "visc_coeff",
-    "mode_state",
-    "surf_box",
-}
-_MODEL_ARRAYS = (
-    "node_X",
-    "node_group",
-    "node_slot_start",
-    "node_slot_index",
-    "elem_nodes",
-    "seg_nodes",
-    "seg_rest_length",
-    "seg_tension_coeff",
-    "seg_cell",
-    "hinge_nodes",
-    "hinge_rest",
-    "hinge_stiffness",
-    "hinge_mirror",
-    "cell_seg_range",
-    "cell_origin",
-    "cell_group",
-    "cell_perimeter",
-    "slave_node",
-    "slave_body",
-    "slave_flags",
-    "slave_neighbors",
-    "surf_seg_nodes",
-    "surf_seg_body",
-    "surf_seg_offset",
-    "body_chain",
-)
-
-
-# the state itself: displacements are kept in f64 whatever the working precision
-_ALWAYS_F64 = {
-    "diag",
-    "node_X",
-    "node_u",
-    "node_normal",
-    "plate_motion",
-    "surf_box",
-}  # geometry and the diagnostics buffer; material math stays in the working precision
+# the table's facts each upload needs (`kernels.arrays`): vector arrays, the always-f64 ones
+# (positions, the state's displacements and the diagnostics buffer: material math stays in the
+# working precision), and the model arrays that are Model's own fields
+_VECTOR = {a.name for a in A.ARRAYS if a.vector}
+_ALWAYS_F64 = {a.name for a in A.ARRAYS if a.dtype == "f64"}
+_MODEL_ARRAYS = tuple(a.name for a in A.ARRAYS if a.group == "model" and a.name in {f.name for f in fields(Model)})
 
 
 def host_view(arr: ti.Ndarray) -> np.ndarray | None:
@@ -151,7 +98,7 @@ def node_mode_tables(n_nodes: int, start: np.ndarray, dof: np.ndarray, weight: n
     dof (-1: no mode moves it), through which the node update finds the modes' steps
     (node_mode, host only, lists them per dof). At most NODE_MODES modes per dof (one level of
     hats)."""
-    width = K.NODE_MODES
+    width = U.NODE_MODES
     dof, weight = np.asarray(dof, np.int64), np.asarray(weight, float)
     mode = np.repeat(np.arange(len(start) - 1), np.diff(start))
     order = np.argsort(dof, kind="stable")  # by dof; within a dof the modes stay ascending
@@ -239,7 +186,10 @@ class DeviceArrays:
     def put(self, name: str, value: np.ndarray) -> None:
         """Upload (allocating on first use); empty arrays get one dummy row (loops use counts)."""
         value = np.asarray(value)
+        spec = A.BY_NAME.get(name)
         is_float = np.issubdtype(value.dtype, np.floating)
+        if spec is None or is_float != (spec.dtype != "int"):
+            raise TypeError(f"DeviceArrays.put: {name!r} with {value.dtype} values does not fit the array table")
         vec = name in _VECTOR
         shape = value.shape
         if shape and shape[0] == 0:
@@ -277,16 +227,16 @@ class DeviceArrays:
     def put_modes(self, start: np.ndarray, dof: np.ndarray, weight: np.ndarray) -> None:
         """Coarse modes of the relaxation (`tisim.coarse`) as CSR entries: mode j moves dof
         dof[k] (2 node + component) by weight[k] for k in [start[j], start[j + 1]); their state
-        (mode_state columns K.MODE_*: velocity, residuals, inverse mass, contact share) zeroed. The
+        (mode_state columns relaxation.MODE_*: velocity, residuals, inverse mass, contact share) zeroed. The
         solver switches them on with the MODES parameter."""
         tables = node_mode_tables(self.model.n_nodes, start, dof, weight)
         for name, value in tables.items():
             if name != "node_mode":  # the kernels read a dof's modes through its group
                 self.put(name, value)
         # per group: its dofs' sums into the Phi^T r and contact rows of its modes, and its modes'
-        # latest coordinate change (kernels.step, GROUP_*)
-        self.put("mode_group_state", np.zeros((len(tables["mode_group"]) - 1, K.N_GROUP_STATE)))
-        self.put("mode_state", np.zeros((len(start) - 1, K.N_MODE_STATE)))
+        # latest coordinate change (kernels.update, GROUP_*)
+        self.put("mode_group_state", np.zeros((len(tables["mode_group"]) - 1, U.N_GROUP_STATE)))
+        self.put("mode_state", np.zeros((len(start) - 1, R.N_MODE_STATE)))
 
     def get(self, name: str) -> np.ndarray:
         """A float64 copy of array `name` (the `diag` buffer as stored, f64)."""

@@ -1,9 +1,10 @@
-"""True explicit dynamics with the relaxation kernels: real lumped masses, a stable step,
-Rayleigh and Prony damping, a moving plate and a held or rigid-body bone.
+"""True explicit dynamics: real lumped masses, a stable step, Rayleigh and Prony damping, a
+moving plate and a held or rigid-body bone.
 
-The step is the one of `kernels.step` (central difference, v at half steps); only its
-scalars change: dt is real, the nodal masses come from the densities, the damping
-coefficient is the Rayleigh alpha, and `plate_motion` drives the plate.
+The step is `kernels.step`'s: the same force evaluation (`kernels.forces`) as the relaxation,
+with the `kernels.true_dynamics` integrator (central difference, v at half steps): dt is real,
+the nodal masses come from the densities, the damping coefficient is the Rayleigh alpha, and
+`plate_motion` drives the plate.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from .device import DeviceArrays
 from .enums import VISCO_INIT, VISCO_OFF, VISCO_STEP
 from .materials import LAWS
 from .kernels import diag as D
-from .kernels import step as K
+from .kernels import launch as L
 from .kernels import params as P
 from .model import Model
 from .solver import NumericalFailure, check_threads, evaluate, stiffness_bound
@@ -77,7 +78,7 @@ def contact_stiffness_bound(model: Model, dev: DeviceArrays) -> np.ndarray:
     """Bound of the penalty contact stiffness per node (N/m per unit depth) for the stable step, whether
     in contact or not (a node may touch at any time): 2 eps l_s per slave (the slave's row; the nodes of
     its master segment are slaves too), doubled with friction (the tangential spring of the same
-    stiffness). The relaxation adds the contact stiffness as it acts instead (kernels.step._update)."""
+    stiffness). The relaxation adds the contact stiffness as it acts instead (`kernels.update.central_difference`)."""
     k = 2.0 * dev.fparams[P.F_PENALTY] * model.slave_length * (2.0 if dev.fparams[P.F_MU] > 0.0 else 1.0)
     out = np.zeros(model.n_nodes)
     np.add.at(out, model.slave_node, k)
@@ -126,7 +127,7 @@ def _mass_for_step(k: float, dt: float, beta: float) -> float:
 
 
 class DynamicStepper:
-    """Drives `kernels.step.advance` in real time from the current (preloaded) state.
+    """Drives `kernels.entry.advance` in real time from the current (preloaded) state.
 
     `run(table, n_sub)` advances len(table) - 1 steps, the plate at table[k] at step k,
     taking a sample of the state every n_sub steps."""
@@ -144,7 +145,7 @@ class DynamicStepper:
         dev.put("diag", np.zeros(D.DIAG_SIZE))
         dev.set_params(
             DT=dt,
-            DAMPING=K.DAMP_FIXED,
+            DAMPING=P.DAMP_FIXED,
             CONTACT_MASS=0.0,  # real masses: no contact share added
             MODES=0,  # and no coarse modes (they belong to the relaxation)
             DAMP_FIXED=dmp.rayleigh_alpha,
@@ -179,7 +180,7 @@ class DynamicStepper:
         n = len(table) - 1
         self.put_table(table)
         dev.set_params(TABLE_START=self.steps)
-        K.launch_advance(dev, n, self.viscous)
+        L.launch_advance(dev, n, self.viscous)
         self.steps += n
         diag = dev.get("diag")
         check_threads(dev, diag)

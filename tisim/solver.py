@@ -29,8 +29,9 @@ from .coarse import CoarseMassBound, hat_modes
 from .device import DeviceArrays
 from .enums import N_KINDS, VISCO_OFF
 from .kernels import diag as D
-from .kernels import step as K
+from .kernels import launch as L
 from .kernels import params as P
+from .kernels import relaxation as R
 from .mesh.fingertip import LAYER_NAMES
 from .model import Model
 from .runtime import without_ir_optimisation
@@ -110,7 +111,7 @@ def configure_device(dev: DeviceArrays, m: Model, s) -> float:
         FINGER_NODES=m.n_finger_nodes,
         SEARCH_INTERVAL=s.contact.search_interval,
         SEGMENT_NORMALS=int(s.contact.normals == "segment"),
-        DAMPING=K.DAMP_ADAPTIVE,
+        DAMPING=P.DAMP_ADAPTIVE,
         PROBE=0,
         SELF_EXCLUDE=self_exclusion(s),
         SLOT_SEG=m.slot_seg_base,
@@ -127,7 +128,7 @@ def stiffness_bound(dev: DeviceArrays) -> None:
     without Taichi's IR optimisations: launched once per increment, it runs as fast either
     way, and they are 1.1 of its 1.9 s compile on an empty offline cache (measured)."""
     with without_ir_optimisation():
-        dev.call(K.stiffness_bound, laws=dev.laws)
+        L.launch_stiffness_bound(dev)
 
 
 def evaluate(dev: DeviceArrays, viscous: bool = False) -> np.ndarray:
@@ -135,11 +136,37 @@ def evaluate(dev: DeviceArrays, viscous: bool = False) -> np.ndarray:
     A contact search runs if the step counter in diag is a multiple of the search interval.
     `viscous`: with the Prony terms (the step kernel variant of true dynamics)."""
     dev.set_params(MOVE=0)
-    K.launch_advance(dev, 1, viscous)
+    L.launch_advance(dev, 1, viscous)
     dev.set_params(MOVE=1)
     diag = dev.get("diag")
     check_threads(dev, diag)
     return diag
+
+
+@dataclass(frozen=True)
+class Residual:
+    """The force evaluation at a state (`kernels.forces`)."""
+
+    node_r: np.ndarray  # (N, 2) N/m: f_ext - f_int; at fixed dofs the support reaction
+    strain_energy: float  # J/m: solids, membranes and bending
+    gas_energy: float  # J/m: -int (p - p_at) dA of the gas cells
+    contact_energy: float  # J/m: penalty energy
+    diag: np.ndarray  # the diagnostics buffer (`kernels.diag`): contact sums, reactions, ...
+
+    @property
+    def potential(self) -> float:
+        """Total potential energy, J/m: its gradient is -node_r where the forces are conservative."""
+        return self.strain_energy + self.contact_energy + self.gas_energy
+
+
+def residual(dev: DeviceArrays, u: np.ndarray | None = None, viscous: bool = False) -> Residual:
+    """The residual and energies at displacement `u` (N, 2) m, or at the current state; the
+    contact search runs first (the step counter is reset)."""
+    if u is not None:
+        dev.put("node_u", np.asarray(u, float))
+    dev.put("diag", np.zeros(D.DIAG_SIZE))
+    diag = evaluate(dev, viscous)
+    return Residual(dev.get("node_r"), diag[D.D_SE], diag[D.D_GAS_E], diag[D.D_CONTACT_E], diag)
 
 
 class NumericalFailure(RuntimeError):
@@ -217,8 +244,8 @@ class Relaxation:
         if self.coarse is not None and dev.iparams[P.I_ELEMS] > 0:  # (no modes while the solids are off)
             node_extra, mode_row = self.coarse.rows(dev.get("elem_tangent"))
             k = k + node_extra
-            state = np.zeros((self.coarse.n_modes, K.N_MODE_STATE))  # at rest, no contact share yet
-            state[:, K.MODE_INV_MASS] = np.where(mode_row > 0.0, 4.0 / (self.spec.mass_safety * mode_row), 0.0)
+            state = np.zeros((self.coarse.n_modes, R.N_MODE_STATE))  # at rest, no contact share yet
+            state[:, R.MODE_INV_MASS] = np.where(mode_row > 0.0, 4.0 / (self.spec.mass_safety * mode_row), 0.0)
             dev.put("mode_state", state)
             n_modes = self.coarse.n_modes
         dev.set_params(MODES=n_modes)
@@ -255,7 +282,7 @@ class Relaxation:
         ke_trend: list[float] = []  # kinetic energy at the last three checks
         inverted_checks = 0
         while True:
-            K.launch_advance(dev, n)
+            L.launch_advance(dev, n)
             diag = dev.get("diag")
             check_threads(dev, diag)
             steps = int(diag[D.D_STEPS])

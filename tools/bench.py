@@ -11,7 +11,7 @@ Sections (every figure is the median of --repeat runs, with min and max):
              Taichi's code for it is SIMD), memory copy bandwidth (NumPy) from DRAM and
              from cache.
   step       ns per element-step of the full explicit step (solids + membranes + gas +
-             contact + update: `kernels.step.advance`) at the default mesh of
+             contact + update: `kernels.entry.advance`) at the default mesh of
              scenes/single_bubble.yaml and at 1/2 and 1/4 of its element size (~4x, ~16x
              the elements), f64 and f32, 1 and 2 threads (many steps in one kernel call,
              the kernel's threads meeting at barriers), with the kernel threads the solver
@@ -97,7 +97,7 @@ def _setup(element_size: float, precision: str, threads: int, overrides=()):
 def _time_steps(dev, kernel_threads: int, n: int, repeat: int) -> list[float]:
     import taichi as ti
 
-    from tisim.kernels import step as K
+    from tisim.kernels import launch as L
 
     from tisim.kernels import params as P
 
@@ -105,7 +105,7 @@ def _time_steps(dev, kernel_threads: int, n: int, repeat: int) -> list[float]:
     dev.set_params(THREADS=kernel_threads)
 
     def run(k):
-        K.launch_advance(dev, k)
+        L.launch_advance(dev, k)
         ti.sync()
 
     run(n)  # a first run of the same length: the first steps after set-up touch new memory
@@ -207,7 +207,7 @@ def worker_compile() -> dict:
     """Seconds of the first call of each solver kernel beyond a second call."""
     import taichi as ti
 
-    from tisim.kernels import step as K
+    from tisim.kernels import launch as L
     from tisim.solver import stiffness_bound
 
     t_import = time.perf_counter()
@@ -215,7 +215,7 @@ def worker_compile() -> dict:
     setup = time.perf_counter() - t_import
     out = {"setup_s": setup}
     for name, call in (
-        ("advance", lambda: K.launch_advance(dev, 1)),
+        ("advance", lambda: L.launch_advance(dev, 1)),
         ("stiffness_bound", lambda: stiffness_bound(dev)),
     ):
         t0 = time.perf_counter()

@@ -1,7 +1,7 @@
 """The explicit step of tisim written as vectorised NumPy: the baseline a Python user would
 otherwise write, used by tools/bench.py.
 
-Same physics as `tisim.kernels.step.advance` (f64, frictionless, no probe, no dynamics):
+Same physics as `tisim.kernels.entry.advance` (f64, frictionless, no probe, no dynamics):
 selective-integration Q4 solids (Mooney-Rivlin isochoric at 2x2 Gauss points plus mean
 dilatation; corotational linear elasticity), membrane segments with the gas pressure load,
 bending hinges with the symmetry ghosts, isentropic gas cells, penalty contact (plate,

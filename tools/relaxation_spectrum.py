@@ -38,7 +38,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     from slow_mode import converged_run
-    from tisim.kernels import step as K
+    from tisim.kernels import relaxation as R
     from tisim.kernels import params as P
     from tisim.mesh.fingertip import LAYER_NAMES
     from tisim.solver import evaluate
@@ -90,7 +90,7 @@ def main(argv=None) -> int:
         # the augmented system of the coarse modes: [I Phi]^T K [I Phi] with their masses and contact share
         phi_all = relax.coarse.phi
         state = dev.get("mode_state")
-        mode_mass = 1.0 / state[:, K.MODE_INV_MASS] + dev.fparams[P.F_CONTACT_MASS] * (
+        mode_mass = 1.0 / state[:, R.MODE_INV_MASS] + dev.fparams[P.F_CONTACT_MASS] * (
             np.abs(phi_all).T @ np.repeat(contact_k, 2)
         )
         inv_mass_fine = dev.get("node_inv_mass").copy()

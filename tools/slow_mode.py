@@ -77,7 +77,7 @@ def main(argv=None) -> int:
     if args.steps < 2200:
         ap.error(f"--steps: expected >= 2200 (the snapshot at step 2,100 needs a later reference), got {args.steps}")
 
-    from tisim.kernels import step as K
+    from tisim.kernels import launch as L
 
     scene, m, dev, run = converged_run(args.set, args.increment)
     dd = scene.loading.max_displacement / scene.loading.increments
@@ -86,7 +86,7 @@ def main(argv=None) -> int:
     run.relax.update_masses()
     snaps = []
     for _ in range(args.steps // 100):
-        K.launch_advance(dev, 100)
+        L.launch_advance(dev, 100)
         snaps.append(dev.get("node_u"))
     exact = snaps[-1]
     nf = m.n_finger_nodes

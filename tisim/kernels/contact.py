@@ -28,11 +28,11 @@ commits f_t after each converged increment.
 
 Relaxation masses: every active contact adds the absolute row sums of its stiffness
 (eps l_s g g^T, g = [n, -(1 - w) n, -w n], doubled with friction) to `node_contact_k`
-of its nodes, from which `step._update` grows the fictitious masses where needed. With
+of its nodes, from which `update.central_difference` grows the fictitious masses where needed. With
 coarse modes (`modal`, on the fingertip's nodes) a row of the augmented system also
 couples through them: node a's row is eps l_s |g_a| (|g|_1 + |g|_sigma), |g|_sigma the
 part of |g|_1 on fingertip nodes (sum_j |g^T Phi_j| <= |g|_sigma, the hats summing to 1
-at a dof), and the same sums bound a mode's row (`step._mode_residuals`).
+at a dof), and the same sums bound a mode's row (`relaxation._mode_residuals`).
 
 Candidate master segments come from a nearest-segment search every `search_interval`
 steps (bodies move little per relaxation step). The surface segments are taken SEARCH_BOX at a
@@ -124,22 +124,21 @@ def search_boxes(
     box_hi,
     n_skin_seg,
     n_surf_seg,
-    node_X: ti.template(),
-    node_u: ti.template(),
-    surf_seg_nodes: ti.template(),
-    surf_box: ti.template(),
+    model: ti.template(),
+    state: ti.template(),
+    work: ti.template(),
 ):
     """Bounding boxes [x_min, y_min, x_max, y_max] (m) of search boxes box_lo..box_hi - 1 at the
     current positions, for `contact_search`."""
     for k in range(box_lo, box_hi):
         lo, hi = _box_segments(k, n_skin_seg, n_surf_seg)
-        x0 = _x(node_X, node_u, surf_seg_nodes[lo, 0])
+        x0 = _x(model.node_X, state.node_u, model.surf_seg_nodes[lo, 0])
         b = ti.Vector([x0[0], x0[1], x0[0], x0[1]], dt=ti.f64)
         for q in range(lo, hi):
             for e in ti.static(range(2)):
-                x = _x(node_X, node_u, surf_seg_nodes[q, e])
+                x = _x(model.node_X, state.node_u, model.surf_seg_nodes[q, e])
                 b = ti.Vector([ti.min(b[0], x[0]), ti.min(b[1], x[1]), ti.max(b[2], x[0]), ti.max(b[3], x[1])])
-        surf_box[k] = b
+        work.surf_box[k] = b
 
 
 @ti.func
@@ -212,18 +211,11 @@ def contact_search(
     slave_lo,
     slave_hi,
     do_search,
-    node_X: ti.template(),
-    node_u: ti.template(),
-    slave_node: ti.template(),
-    slave_body: ti.template(),
-    slave_flags: ti.template(),
-    slave_candidate: ti.template(),
-    surf_seg_nodes: ti.template(),
-    surf_seg_body: ti.template(),
-    surf_box: ti.template(),
+    model: ti.template(),
+    state: ti.template(),
+    work: ti.template(),
     n_skin_seg,
     n_surf_seg,
-    body_chain: ti.template(),
     radius,
     self_exclude,
 ):
@@ -236,32 +228,32 @@ def contact_search(
     n_box = n_search_boxes(n_skin_seg, n_surf_seg)
     for p in range(slave_lo, slave_hi):
         if do_search != 0:
-            n = slave_node[p]
-            x = _x(node_X, node_u, n)
-            flags = slave_flags[p]
-            body = slave_body[p]
+            n = model.slave_node[p]
+            x = _x(model.node_X, state.node_u, n)
+            flags = model.slave_flags[p]
+            body = model.slave_body[p]
             # the skin (column 0) and the membranes (1) in a runtime loop: one copy of the search in
             # Taichi's IR (kernel compile time)
             for col in range(2):
                 skin = col == 0
                 if flags & ti.select(skin, FLAG_SKIN, FLAG_MEMBRANE):
-                    slave_candidate[p, col] = _nearest_in_boxes(
+                    state.slave_candidate[p, col] = _nearest_in_boxes(
                         x,
                         n,
                         body,
-                        slave_candidate[p, col],
+                        state.slave_candidate[p, col],
                         ti.select(skin, 0, n_skin_box),
                         ti.select(skin, n_skin_box, n_box),
                         radius,
                         not skin,
-                        node_X,
-                        node_u,
-                        surf_seg_nodes,
-                        surf_seg_body,
-                        surf_box,
+                        model.node_X,
+                        state.node_u,
+                        model.surf_seg_nodes,
+                        model.surf_seg_body,
+                        work.surf_box,
                         n_skin_seg,
                         n_surf_seg,
-                        body_chain,
+                        model.body_chain,
                         self_exclude,
                     )
 
@@ -270,19 +262,19 @@ def contact_search(
 def node_normals(
     slave_lo,
     slave_hi,
-    node_X: ti.template(),
-    node_u: ti.template(),
-    slave_node: ti.template(),
-    slave_neighbors: ti.template(),
-    node_normal: ti.template(),
+    model: ti.template(),
+    state: ti.template(),
+    work: ti.template(),
 ):
     """Outward unit normal at the surface nodes of slaves slave_lo..slave_hi - 1 from their two
     chain neighbours."""
     for p in range(slave_lo, slave_hi):
-        a = slave_neighbors[p, 0]
-        b = slave_neighbors[p, 1]
-        t = _x(node_X, node_u, b) - _x(node_X, node_u, a)  # f64, stored in f64 (penalty x offset amplifies errors)
-        node_normal[slave_node[p]] = ti.Vector([t[1], -t[0]]) / t.norm()
+        a = model.slave_neighbors[p, 0]
+        b = model.slave_neighbors[p, 1]
+        t = _x(model.node_X, state.node_u, b) - _x(
+            model.node_X, state.node_u, a
+        )  # f64, stored in f64 (penalty x offset amplifies errors)
+        work.node_normal[model.slave_node[p]] = ti.Vector([t[1], -t[0]]) / t.norm()
 
 
 @ti.func
@@ -370,23 +362,10 @@ def _record(diag: ti.template(), depth, energy, fn, node, kind):
 @ti.func
 def contact_forces(
     n_slave,
-    node_X: ti.template(),
-    node_u: ti.template(),
-    node_v: ti.template(),
-    node_r: ti.template(),
-    slave_node: ti.template(),
-    slave_body: ti.template(),
-    slave_flags: ti.template(),
-    slave_geometry: ti.template(),
-    slave_candidate: ti.template(),
-    slave_friction: ti.template(),
-    slave_friction_start: ti.template(),
-    slave_slip: ti.template(),
-    surf_seg_nodes: ti.template(),
-    surf_seg_body: ti.template(),
-    surf_seg_offset: ti.template(),
-    node_normal: ti.template(),
-    node_contact_k: ti.template(),
+    model: ti.template(),
+    state: ti.template(),
+    work: ti.template(),
+    ctl: ti.template(),
     penalty,
     mu,
     dt,
@@ -399,22 +378,21 @@ def contact_forces(
     segment_normals,
     n_finger,
     modal,
-    diag: ti.template(),
     friction: ti.template(),
     probe: ti.template(),
 ):
-    """The penalty forces of every slave (serial), their energies and contact sums into diag.
+    """The penalty forces of every slave (serial), their energies and contact sums into ctl.diag.
     `friction` and `probe` (compile time, the kernel variant: `kernels.variant`) compile the
     friction and the probe in."""
     k_tangent = 2.0 if mu > 0.0 else 1.0  # friction adds a tangential spring of the same stiffness
     ti.loop_config(serialize=True)  # masters receive forces from many slaves: fixed order, no atomics
     for p in range(n_slave):
-        n = slave_node[p]
-        x = _x(node_X, node_u, n)
-        v = node_v[n]
-        k = penalty * slave_geometry[p, 0]  # tributary length
-        off = slave_geometry[p, 1]  # half wall thickness (membranes) or 0
-        flags = slave_flags[p]
+        n = model.slave_node[p]
+        x = _x(model.node_X, state.node_u, n)
+        v = state.node_v[n]
+        k = penalty * model.slave_geometry[p, 0]  # tributary length
+        off = model.slave_geometry[p, 1]  # half wall thickness (membranes) or 0
+        flags = model.slave_flags[p]
         sigma_n = _sigma(n, n_finger, modal)
 
         # the plate (normal +y, at plate_y) and the symmetry wall (normal +x, at x = 0) in a
@@ -428,13 +406,30 @@ def contact_forces(
                 if g < 0.0:
                     fn, en = _normal_force(k, -g, delta)
                     slip = ti.select(on_plate, v[0], v[1]) * dt
-                    ft = _friction(friction, slave_slip, slave_friction, slave_friction_start, p, kind, k, slip, mu, fn)
-                    _apply(node_r, n, ti.select(on_plate, ti.Vector([ft, fn]), ti.Vector([fn, ft])), n_finger, diag)
+                    ft = _friction(
+                        friction,
+                        state.slave_slip,
+                        state.slave_friction,
+                        state.slave_friction_start,
+                        p,
+                        kind,
+                        k,
+                        slip,
+                        mu,
+                        fn,
+                    )
+                    _apply(
+                        work.node_r,
+                        n,
+                        ti.select(on_plate, ti.Vector([ft, fn]), ti.Vector([fn, ft])),
+                        n_finger,
+                        ctl.diag,
+                    )
                     if on_plate:
-                        diag[D_PLATE_FY] += fn
-                    _record(diag, -g, en, fn, n, kind)
-                    node_contact_k[n] += k * k_tangent * (1.0 + sigma_n)
-            _keep_friction(friction, slave_friction, p, kind, ft)
+                        ctl.diag[D_PLATE_FY] += fn
+                    _record(ctl.diag, -g, en, fn, n, kind)
+                    work.node_contact_k[n] += k * k_tangent * (1.0 + sigma_n)
+            _keep_friction(friction, state.slave_friction, p, kind, ft)
 
         if ti.static(probe):  # the kernel variant with a probe
             ft = 0.0
@@ -448,9 +443,9 @@ def contact_forces(
                     fn, en = _normal_force(k, -g, delta)
                     ft = _friction(
                         friction,
-                        slave_slip,
-                        slave_friction,
-                        slave_friction_start,
+                        state.slave_slip,
+                        state.slave_friction,
+                        state.slave_friction_start,
                         p,
                         KIND_PROBE,
                         k,
@@ -459,43 +454,45 @@ def contact_forces(
                         fn,
                     )
                     f = fn * nrm + ft * tn
-                    _apply(node_r, n, f, n_finger, diag)
-                    diag[D_PROBE_FY] += f[1]
-                    _record(diag, -g, en, fn, n, KIND_PROBE)
-                    node_contact_k[n] += k * k_tangent * _row_factor(nrm) * (1.0 + sigma_n)
-            _keep_friction(friction, slave_friction, p, KIND_PROBE, ft)
+                    _apply(work.node_r, n, f, n_finger, ctl.diag)
+                    ctl.diag[D_PROBE_FY] += f[1]
+                    _record(ctl.diag, -g, en, fn, n, KIND_PROBE)
+                    work.node_contact_k[n] += k * k_tangent * _row_factor(nrm) * (1.0 + sigma_n)
+            _keep_friction(friction, state.slave_friction, p, KIND_PROBE, ft)
 
         # the skin and the membrane candidate in a loop, not unrolled: one copy in Taichi's IR
         # (its optimisation passes grow faster than the code: kernel compile time)
         for col in range(2):
             kind = KIND_SKIN if col == 0 else KIND_MEMBRANE
             flag = FLAG_SKIN if col == 0 else FLAG_MEMBRANE
-            q = slave_candidate[p, col]
+            q = state.slave_candidate[p, col]
             ft = 0.0
             if q >= 0 and (flags & flag) != 0:
-                a = surf_seg_nodes[q, 0]
-                b = surf_seg_nodes[q, 1]
-                xa = _x(node_X, node_u, a)
-                xb = _x(node_X, node_u, b)
+                a = model.surf_seg_nodes[q, 0]
+                b = model.surf_seg_nodes[q, 1]
+                xa = _x(model.node_X, state.node_u, a)
+                xb = _x(model.node_X, state.node_u, b)
                 xi, c = _closest_on_segment(x, xa, xb)
                 w = xi  # share of the force on b
-                nrm = ((1.0 - xi) * node_normal[a] + xi * node_normal[b]).normalized()  # outward (CCW surfaces)
+                nrm = (
+                    (1.0 - xi) * work.node_normal[a] + xi * work.node_normal[b]
+                ).normalized()  # outward (CCW surfaces)
                 if segment_normals != 0:
                     t = xb - xa
                     nrm = ti.Vector([t[1], -t[0]]) / t.norm()
                     w = (x - xa).dot(t) / t.norm_sqr()
-                if surf_seg_body[q] == slave_body[p]:
+                if model.surf_seg_body[q] == model.slave_body[p]:
                     nrm = -nrm  # self contact: from inside the bubble
                 tn = ti.Vector([-nrm[1], nrm[0]])
-                g = (x - c).dot(nrm) - off - surf_seg_offset[q]
+                g = (x - c).dot(nrm) - off - model.surf_seg_offset[q]
                 if g < 0.0 and g > -depth_max:
                     fn, en = _normal_force(k, -g, delta)
-                    vrel = v - ((1.0 - xi) * node_v[a] + xi * node_v[b])
+                    vrel = v - ((1.0 - xi) * state.node_v[a] + xi * state.node_v[b])
                     ft = _friction(
                         friction,
-                        slave_slip,
-                        slave_friction,
-                        slave_friction_start,
+                        state.slave_slip,
+                        state.slave_friction,
+                        state.slave_friction_start,
                         p,
                         kind,
                         k,
@@ -504,17 +501,17 @@ def contact_forces(
                         fn,
                     )
                     f = fn * nrm + ft * tn
-                    _apply(node_r, n, f, n_finger, diag)
-                    _apply(node_r, a, -(1.0 - w) * f, n_finger, diag)
-                    _apply(node_r, b, -w * f, n_finger, diag)
-                    _record(diag, -g, en, fn, n, kind)
+                    _apply(work.node_r, n, f, n_finger, ctl.diag)
+                    _apply(work.node_r, a, -(1.0 - w) * f, n_finger, ctl.diag)
+                    _apply(work.node_r, b, -w * f, n_finger, ctl.diag)
+                    _record(ctl.diag, -g, en, fn, n, kind)
                     # rows of k g g^T, g = [n, -(1 - w) n, -w n] (and the same for the tangent with friction)
                     spread = 1.0 + ti.abs(1.0 - w) + ti.abs(w)
                     spread += (
                         sigma_n + _sigma(a, n_finger, modal) * ti.abs(1.0 - w) + _sigma(b, n_finger, modal) * ti.abs(w)
                     )
                     kr = k * k_tangent * _row_factor(nrm) * spread
-                    node_contact_k[n] += kr
-                    node_contact_k[a] += ti.abs(1.0 - w) * kr
-                    node_contact_k[b] += ti.abs(w) * kr
-            _keep_friction(friction, slave_friction, p, kind, ft)
+                    work.node_contact_k[n] += kr
+                    work.node_contact_k[a] += ti.abs(1.0 - w) * kr
+                    work.node_contact_k[b] += ti.abs(w) * kr
+            _keep_friction(friction, state.slave_friction, p, kind, ft)

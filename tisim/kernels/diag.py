@@ -33,7 +33,7 @@ D_KE_MID = 32  # sum m v(n-1/2) . v(n+1/2) / 2, J/m: with it, central difference
 D_PEN_NODE = 33  # 1 + node index of the deepest contact in this step (the slave), else 0
 D_PEN_KIND = 34  # what that node penetrates: contact.KIND_* (plate, wall, probe, skin, membrane)
 D_THREADS_LOST = 35  # 1 if a thread of the step kernel waited in vain at a barrier (persistent)
-DIAG_HEAD = 40  # entries above: per-thread partial sums of the step (`kernels.step`)
+DIAG_HEAD = 40  # entries above: per-thread partial sums of the step (`kernels.step`, `kernels.parallel`)
 
 # Thread t of the step kernel sums its share of the elements and nodes into
 # DIAG_HEAD + t * N_PART + P_*; thread 0 adds them up in thread order after each step, so a

@@ -28,50 +28,45 @@ def node_x(node_X: ti.template(), node_u: ti.template(), i):
 @ti.func
 def cell_areas(
     n_cell,
-    node_X: ti.template(),
-    node_u: ti.template(),
-    seg_nodes: ti.template(),
-    cell_seg_range: ti.template(),
-    cell_origin: ti.template(),
-    cell_area: ti.template(),
-    diag: ti.template(),
+    model: ti.template(),
+    state: ti.template(),
+    work: ti.template(),
+    ctl: ti.template(),
 ):
     for c in range(n_cell):
-        o = ti.cast(cell_origin[c], ti.f64)
+        o = ti.cast(model.cell_origin[c], ti.f64)
         s2 = ti.cast(0.0, ti.f64)
-        for s in range(cell_seg_range[c, 0], cell_seg_range[c, 1]):
-            xi = node_x(node_X, node_u, seg_nodes[s, 0]) - o
-            xj = node_x(node_X, node_u, seg_nodes[s, 1]) - o
+        for s in range(model.cell_seg_range[c, 0], model.cell_seg_range[c, 1]):
+            xi = node_x(model.node_X, state.node_u, model.seg_nodes[s, 0]) - o
+            xj = node_x(model.node_X, state.node_u, model.seg_nodes[s, 1]) - o
             s2 += xi[0] * xj[1] - xj[0] * xi[1]
-        cell_area[c] = 0.5 * s2
+        work.cell_area[c] = 0.5 * s2
         if s2 <= 0.0:
-            diag[D_BAD_CELL] = c + 1
+            ctl.diag[D_BAD_CELL] = c + 1
 
 
 @ti.func
 def gas_pressures(
     n_cell,
-    cell_group: ti.template(),
-    cell_area: ti.template(),
-    group_params: ti.template(),
-    cell_pressure: ti.template(),
+    model: ti.template(),
+    work: ti.template(),
+    ctl: ti.template(),
     p_at,
     gamma,
-    diag: ti.template(),
 ):
     """Gauge pressure of every cell from its group's total area (connected cells share it)."""
     for c in range(n_cell):
-        g = cell_group[c]
+        g = model.cell_group[c]
         A = 0.0
         for k in range(n_cell):
-            if cell_group[k] == g:
-                A += cell_area[k]
-        prm = group_params[g]
+            if model.cell_group[k] == g:
+                A += work.cell_area[k]
+        prm = model.group_params[g]
         dp = prm[3]
         if prm[0] > 0.5 and A > 0.0:
             dp = prm[1] * ti.pow(prm[2] / A, gamma) - p_at
-        cell_pressure[c] = dp
-        if cell_group[c] == c:  # group energy counted once, by its first cell
+        work.cell_pressure[c] = dp
+        if model.cell_group[c] == c:  # group energy counted once, by its first cell
             e_gas = -dp * A
             if prm[0] > 0.5 and A > 0.0:
                 # -int_{A_ref}^{A} (p - p_at) dA'
@@ -82,7 +77,7 @@ def gas_pressures(
                     / (1.0 - gamma)
                     - p_at * (A - prm[2])
                 )
-            diag[D_GAS_E] += e_gas
+            ctl.diag[D_GAS_E] += e_gas
 
 
 @ti.func
@@ -100,32 +95,27 @@ def _segment_stretch(node_X: ti.template(), node_u: ti.template(), i, j, l0):
 @ti.func
 def membrane_forces(
     n_seg,
-    node_X: ti.template(),
-    node_u: ti.template(),
-    seg_nodes: ti.template(),
-    seg_rest_length: ti.template(),
-    seg_tension_coeff: ti.template(),
-    seg_cell: ti.template(),
-    cell_pressure: ti.template(),
-    slot_force: ti.template(),
+    model: ti.template(),
+    state: ti.template(),
+    work: ti.template(),
+    ctl: ti.template(),
     slot_base,
-    diag: ti.template(),
 ):
     for s in range(n_seg):
-        i = seg_nodes[s, 0]
-        j = seg_nodes[s, 1]
-        d, length, lm1 = _segment_stretch(node_X, node_u, i, j, seg_rest_length[s])
-        l0 = seg_rest_length[s]
-        kt = seg_tension_coeff[s]
+        i = model.seg_nodes[s, 0]
+        j = model.seg_nodes[s, 1]
+        d, length, lm1 = _segment_stretch(model.node_X, state.node_u, i, j, model.seg_rest_length[s])
+        l0 = model.seg_rest_length[s]
+        kt = model.seg_tension_coeff[s]
         lam = 1.0 + lm1
         tension = kt * lm1 * (lam + 1.0) * (lam * lam + 1.0) / (lam * lam * lam)  # k_T (lam - lam^-3)
         e = d / length
-        dp = cell_pressure[seg_cell[s]]
+        dp = work.cell_pressure[model.seg_cell[s]]
         fp = 0.5 * dp * ti.Vector([d[1], -d[0]])
-        slot_force[slot_base + 2 * s] = tension * e + fp
-        slot_force[slot_base + 2 * s + 1] = -tension * e + fp
-        diag[D_SE] += 0.5 * l0 * kt * (lam * lam + 1.0 / (lam * lam) - 2.0)
-        diag[D_REF2] += 0.5 * (dp * length) ** 2
+        work.slot_force[slot_base + 2 * s] = tension * e + fp
+        work.slot_force[slot_base + 2 * s + 1] = -tension * e + fp
+        ctl.diag[D_SE] += 0.5 * l0 * kt * (lam * lam + 1.0 / (lam * lam) - 2.0)
+        ctl.diag[D_REF2] += 0.5 * (dp * length) ** 2
 
 
 @ti.func
@@ -136,24 +126,20 @@ def _mirror(x):
 @ti.func
 def bending_forces(
     n_hinge,
-    node_X: ti.template(),
-    node_u: ti.template(),
-    hinge_nodes: ti.template(),
-    hinge_rest: ti.template(),
-    hinge_stiffness: ti.template(),
-    hinge_mirror: ti.template(),
-    slot_force: ti.template(),
+    model: ti.template(),
+    state: ti.template(),
+    work: ti.template(),
+    ctl: ti.template(),
     slot_base,
-    diag: ti.template(),
 ):
     """Discrete curvature energy at each hinge (a, b, c); with MIRROR_FIRST the first
     node is the mirror image of c across x = 0 (symmetry), with MIRROR_LAST the last
     is the mirror image of a; the ghost's force is mirrored back onto its source."""
     for h in range(n_hinge):
-        xa = node_x(node_X, node_u, hinge_nodes[h, 0])
-        xb = node_x(node_X, node_u, hinge_nodes[h, 1])
-        xc = node_x(node_X, node_u, hinge_nodes[h, 2])
-        mir = hinge_mirror[h]
+        xa = node_x(model.node_X, state.node_u, model.hinge_nodes[h, 0])
+        xb = node_x(model.node_X, state.node_u, model.hinge_nodes[h, 1])
+        xc = node_x(model.node_X, state.node_u, model.hinge_nodes[h, 2])
+        mir = model.hinge_mirror[h]
         if mir == MIRROR_FIRST:
             xa = _mirror(xc)
         elif mir == MIRROR_LAST:
@@ -165,8 +151,8 @@ def bending_forces(
         e2 = ti.cast(e2w, float)
         ga = ti.Vector([-e1[1], e1[0]]) / e1.norm_sqr()
         gc = ti.Vector([-e2[1], e2[0]]) / e2.norm_sqr()
-        rest = hinge_rest[h]
-        kb = hinge_stiffness[h] / rest[1]
+        rest = model.hinge_rest[h]
+        kb = model.hinge_stiffness[h] / rest[1]
         moment = ti.cast(kb * (theta - rest[0]), float)
         fa = -moment * ga
         fc = -moment * gc
@@ -175,53 +161,43 @@ def bending_forces(
             fa = _mirror(fa)
         elif mir == MIRROR_LAST:
             fc = _mirror(fc)
-        slot_force[slot_base + 3 * h] = fa
-        slot_force[slot_base + 3 * h + 1] = fb
-        slot_force[slot_base + 3 * h + 2] = fc
-        diag[D_SE] += 0.5 * kb * (theta - ti.cast(rest[0], ti.f64)) ** 2
+        work.slot_force[slot_base + 3 * h] = fa
+        work.slot_force[slot_base + 3 * h + 1] = fb
+        work.slot_force[slot_base + 3 * h + 2] = fc
+        ctl.diag[D_SE] += 0.5 * kb * (theta - ti.cast(rest[0], ti.f64)) ** 2
 
 
 @ti.func
 def membrane_stiffness_bound(
     n_seg,
     n_hinge,
-    node_X: ti.template(),
-    node_u: ti.template(),
-    seg_nodes: ti.template(),
-    seg_rest_length: ti.template(),
-    seg_tension_coeff: ti.template(),
-    seg_cell: ti.template(),
-    cell_pressure: ti.template(),
-    hinge_nodes: ti.template(),
-    hinge_rest: ti.template(),
-    hinge_stiffness: ti.template(),
-    node_stiffness: ti.template(),
+    model: ti.template(),
+    state: ti.template(),
+    work: ti.template(),
     p_at,
     gamma,
-    cell_area: ti.template(),
-    cell_perimeter: ti.template(),
 ):
     ti.loop_config(serialize=True)
     for s in range(n_seg):
-        i = seg_nodes[s, 0]
-        j = seg_nodes[s, 1]
-        d, length, lm1 = _segment_stretch(node_X, node_u, i, j, seg_rest_length[s])
+        i = model.seg_nodes[s, 0]
+        j = model.seg_nodes[s, 1]
+        d, length, lm1 = _segment_stretch(model.node_X, state.node_u, i, j, model.seg_rest_length[s])
         lam = 1.0 + lm1
-        kt = seg_tension_coeff[s]
-        axial = kt * (1.0 + 3.0 / lam**4) / seg_rest_length[s]
+        kt = model.seg_tension_coeff[s]
+        axial = kt * (1.0 + 3.0 / lam**4) / model.seg_rest_length[s]
         geometric = ti.abs(kt * (lam - 1.0 / lam**3)) / length
-        c = seg_cell[s]
-        p_abs = cell_pressure[c] + p_at
-        gas = gamma * ti.abs(p_abs) / ti.max(cell_area[c], 1e-30) * length * cell_perimeter[c] * 2.0
+        c = model.seg_cell[s]
+        p_abs = work.cell_pressure[c] + p_at
+        gas = gamma * ti.abs(p_abs) / ti.max(work.cell_area[c], 1e-30) * length * model.cell_perimeter[c] * 2.0
         k = 2.5 * (axial + geometric) + gas
-        node_stiffness[i] += k
-        node_stiffness[j] += k
+        work.node_stiffness[i] += k
+        work.node_stiffness[j] += k
     ti.loop_config(serialize=True)
     for h in range(n_hinge):
         # |dtheta/dx| is 1/l at the ends and 2/l in the middle (l ~ lbar near rest)
-        lbar = hinge_rest[h][1]
-        kb = hinge_stiffness[h] / lbar
+        lbar = model.hinge_rest[h][1]
+        kb = model.hinge_stiffness[h] / lbar
         total = 8.0 / lbar
-        node_stiffness[hinge_nodes[h, 0]] += kb / lbar * total
-        node_stiffness[hinge_nodes[h, 1]] += 2.0 * kb / lbar * total
-        node_stiffness[hinge_nodes[h, 2]] += kb / lbar * total
+        work.node_stiffness[model.hinge_nodes[h, 0]] += kb / lbar * total
+        work.node_stiffness[model.hinge_nodes[h, 1]] += 2.0 * kb / lbar * total
+        work.node_stiffness[model.hinge_nodes[h, 2]] += kb / lbar * total

@@ -3,6 +3,9 @@
 the name without its F_ / I_ prefix); the kernels read them as compile-time indices.
 """
 
+# iparams[I_DAMPING]: the damping of the central-difference update (`relaxation`, `true_dynamics`)
+DAMP_NONE, DAMP_ADAPTIVE, DAMP_FIXED = 0, 1, 2
+
 # fparams layout (working precision)
 (
     F_DT,

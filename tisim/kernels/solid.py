@@ -33,6 +33,7 @@ from taichi.lang import impl
 from ..enums import VISCO_OFF, VISCO_STEP
 from ..materials import LAWS
 from .diag import P_BAD_ELEM, P_SE
+from .params import I_ELEMS
 
 LANES = 4
 
@@ -64,6 +65,12 @@ def _is_split(law, laws: ti.template()):
 def _splat(x):
     """x in every lane (the working precision: a vector type made at import would fix f32)."""
     return ti.Vector([x for _ in ti.static(range(LANES))], dt=float)
+
+
+@ti.func
+def n_solid_blocks(model: ti.template(), ctl: ti.template()):
+    """Blocks of solid elements, none while the solids are switched off (iparams[I_ELEMS] 0)."""
+    return ti.select(ctl.iparams[I_ELEMS] > 0, model.lane_elem.shape[0], 0)
 
 
 @ti.func
@@ -148,9 +155,8 @@ def _viscous_stress(
     P: ti.template(),
     n_terms,
     mode,
-    elem_visc_S: ti.template(),
-    elem_visc_Q: ti.template(),
-    visc_coeff: ti.template(),
+    model: ti.template(),
+    state: ti.template(),
 ):
     """First Piola-Kirchhoff stress of the Prony terms, F sum_i Q_i (components 00, 01, 10, 11);
     updates the history of the real lanes (VISCO_STEP) or starts it at rest with Q = 0
@@ -161,28 +167,28 @@ def _viscous_stress(
     S10 = inv_j * (F[0] * P[2] - F[2] * P[0])
     S11 = inv_j * (F[0] * P[3] - F[2] * P[1])
     s = [S00, 0.5 * (S01 + S10), S11]
-    ds = [s[k] - _history_S(elem_visc_S, elems, g, k) for k in ti.static(range(3))]
+    ds = [s[k] - _history_S(state.elem_visc_S, elems, g, k) for k in ti.static(range(3))]
     q0 = _splat(0.0)
     q1 = _splat(0.0)
     q2 = _splat(0.0)
     for t in range(n_terms):
-        a_t, b_t = visc_coeff[t][0], visc_coeff[t][1]
+        a_t, b_t = model.visc_coeff[t][0], model.visc_coeff[t][1]
         qa = _splat(0.0)
         qb = _splat(0.0)
         qc = _splat(0.0)
         if mode == VISCO_STEP:
-            qa = a_t * _history_Q(elem_visc_Q, elems, g, t, 0) + b_t * ds[0]
-            qb = a_t * _history_Q(elem_visc_Q, elems, g, t, 1) + b_t * ds[1]
-            qc = a_t * _history_Q(elem_visc_Q, elems, g, t, 2) + b_t * ds[2]
+            qa = a_t * _history_Q(state.elem_visc_Q, elems, g, t, 0) + b_t * ds[0]
+            qb = a_t * _history_Q(state.elem_visc_Q, elems, g, t, 1) + b_t * ds[1]
+            qc = a_t * _history_Q(state.elem_visc_Q, elems, g, t, 2) + b_t * ds[2]
         for ln in ti.static(range(LANES)):
             if real[ln]:
-                elem_visc_Q[elems[ln], g, t] = ti.Vector([qa[ln], qb[ln], qc[ln]])
+                state.elem_visc_Q[elems[ln], g, t] = ti.Vector([qa[ln], qb[ln], qc[ln]])
         q0 += qa
         q1 += qb
         q2 += qc
     for ln in ti.static(range(LANES)):
         if real[ln]:
-            elem_visc_S[elems[ln], g] = ti.Vector([s[0][ln], s[1][ln], s[2][ln]])
+            state.elem_visc_S[elems[ln], g] = ti.Vector([s[0][ln], s[1][ln], s[2][ln]])
     return F[0] * q0 + F[1] * q1, F[0] * q1 + F[1] * q2, F[2] * q0 + F[3] * q1, F[2] * q1 + F[3] * q2
 
 
@@ -199,9 +205,8 @@ def _law_stress(
     real: ti.template(),
     visc_terms,
     visc_mode,
-    elem_visc_S: ti.template(),
-    elem_visc_Q: ti.template(),
-    visc_coeff: ti.template(),
+    model: ti.template(),
+    state: ti.template(),
     viscous: ti.template(),
 ):
     """Law k's Gauss-point stress P00, P01, P10, P11 and energy density W, with the Prony terms on a
@@ -210,7 +215,7 @@ def _law_stress(
     if ti.static(viscous and LAWS[k].SPLIT):
         if visc_mode != VISCO_OFF:
             v00, v01, v10, v11 = _viscous_stress(
-                elems, real, g, F, [P00, P01, P10, P11], visc_terms, visc_mode, elem_visc_S, elem_visc_Q, visc_coeff
+                elems, real, g, F, [P00, P01, P10, P11], visc_terms, visc_mode, model, state
             )
             P00 += v00
             P01 += v01
@@ -230,20 +235,17 @@ def _gauss_point(
     law,
     p0,
     p1,
-    lane_grad: ti.template(),
-    lane_weight: ti.template(),
+    model: ti.template(),
+    state: ti.template(),
     visc_terms,
     visc_mode,
-    elem_visc_S: ti.template(),
-    elem_visc_Q: ti.template(),
-    visc_coeff: ti.template(),
     viscous: ti.template(),
     laws: ti.template(),
 ):
     """Gauss point g of block b's elements: adds its internal force (a split law's isochoric
     part, another law's whole) to f[a][i]; returns its weighted energy and J. `laws` (compile time,
     `law_mask`): the laws whose code is compiled in."""
-    grad = [[lane_grad[b, g, a, 0], lane_grad[b, g, a, 1]] for a in ti.static(range(4))]
+    grad = [[model.lane_grad[b, g, a, 0], model.lane_grad[b, g, a, 1]] for a in ti.static(range(4))]
     H = [[_splat(0.0), _splat(0.0)], [_splat(0.0), _splat(0.0)]]
     for a in ti.static(range(4)):
         for i in ti.static(range(2)):
@@ -272,19 +274,18 @@ def _gauss_point(
                     real,
                     visc_terms,
                     visc_mode,
-                    elem_visc_S,
-                    elem_visc_Q,
-                    visc_coeff,
+                    model,
+                    state,
                     viscous,
                 )
             else:
                 if law == k:
                     P00, P01, P10, P11, wg = _law_stress(
-                        k, H, F, J, p0, p1, g, elems, real, visc_terms, visc_mode, elem_visc_S, elem_visc_Q, visc_coeff,
+                        k, H, F, J, p0, p1, g, elems, real, visc_terms, visc_mode, model, state,
                         viscous,
                     )  # fmt: skip
     # a Gauss point turned inside out contributes nothing (the element is reported bad)
-    w = ti.select(J > 0.0, lane_weight[b, g], 0.0)
+    w = ti.select(J > 0.0, model.lane_weight[b, g], 0.0)
     for a in ti.static(range(4)):
         f[a][0] += w * (P00 * grad[a][0] + P01 * grad[a][1])
         f[a][1] += w * (P10 * grad[a][0] + P11 * grad[a][1])
@@ -299,16 +300,10 @@ def _element_forces(
     U: ti.template(),
     f: ti.template(),
     law,
-    lane_grad: ti.template(),
-    lane_weight: ti.template(),
-    lane_dX: ti.template(),
-    lane_area0: ti.template(),
-    lane_params: ti.template(),
+    model: ti.template(),
+    state: ti.template(),
     visc_terms,
     visc_mode,
-    elem_visc_S: ti.template(),
-    elem_visc_Q: ti.template(),
-    visc_coeff: ti.template(),
     viscous: ti.template(),
     laws: ti.template(),
 ):
@@ -316,8 +311,8 @@ def _element_forces(
     displacements U to f[a][i]; returns their strain energy (J/m), smallest Gauss-point J and
     Jbar - 1. `viscous` (compile time) compiles the Prony terms in: the relaxation never needs
     them, and they are a third of the step kernel's compile time."""
-    p0 = lane_params[b, 0]
-    p1 = lane_params[b, 1]
+    p0 = model.lane_params[b, 0]
+    p1 = model.lane_params[b, 1]
     W = _splat(0.0)
     min_j = _splat(1e30)
     # the four Gauss points as a runtime loop over two unrolled pairs: two copies of the laws
@@ -335,13 +330,10 @@ def _element_forces(
                 law,
                 p0,
                 p1,
-                lane_grad,
-                lane_weight,
+                model,
+                state,
                 visc_terms,
                 visc_mode,
-                elem_visc_S,
-                elem_visc_Q,
-                visc_coeff,
                 viscous,
                 laws,
             )
@@ -349,7 +341,7 @@ def _element_forces(
             min_j = ti.min(min_j, J)
     # mean dilatation: A - A0 exactly from the reference corners and U, dA/dx_a from the
     # current corners (shoelace)
-    X = [[lane_dX[b, a, 0], lane_dX[b, a, 1]] for a in ti.static(range(4))]
+    X = [[model.lane_dX[b, a, 0], model.lane_dX[b, a, 1]] for a in ti.static(range(4))]
     dA = _splat(0.0)
     for a in ti.static(range(4)):
         n = ti.static((a + 1) % 4)
@@ -361,10 +353,10 @@ def _element_forces(
             - U[n][0] * X[a][1]
             - U[n][0] * U[a][1]
         )
-    a0 = lane_area0[b]
+    a0 = model.lane_area0[b]
     ev = dA / a0  # Jbar - 1 without cancellation
     if _is_split(law, laws):
-        kev = lane_params[b, 2] * ev
+        kev = model.lane_params[b, 2] * ev
         for a in ti.static(range(4)):
             n = ti.static((a + 1) % 4)
             p = ti.static((a + 3) % 4)
@@ -379,37 +371,25 @@ def solid_forces(
     block_lo,
     block_hi,
     part,
-    node_u: ti.template(),
-    elem_nodes: ti.template(),
-    lane_elem: ti.template(),
-    block_model: ti.template(),
-    lane_grad: ti.template(),
-    lane_weight: ti.template(),
-    lane_dX: ti.template(),
-    lane_area0: ti.template(),
-    lane_params: ti.template(),
-    elem_J: ti.template(),
-    slot_force: ti.template(),
-    diag: ti.template(),
-    node_v: ti.template(),
+    model: ti.template(),
+    state: ti.template(),
+    work: ti.template(),
+    ctl: ti.template(),
     beta,
     visc_terms,
     visc_mode,
-    elem_visc_S: ti.template(),
-    elem_visc_Q: ti.template(),
-    visc_coeff: ti.template(),
     viscous: ti.template(),
     rayleigh: ti.template(),
     laws: ti.template(),
 ):
     """Internal forces of blocks block_lo..block_hi - 1 into their slots; their strain energy and
-    an inverted element into the partial sums at diag[part + P_*] (the calling thread's).
+    an inverted element into the partial sums at ctl.diag[part + P_*] (the calling thread's).
     `viscous` and `rayleigh` (compile time) compile the Prony terms and the stiffness-
     proportional damping beta in (the dynamic kernel variants)."""
-    energy = 0.0  # local sum, written to diag once
+    energy = 0.0  # local sum, written to ctl.diag once
     for b in range(block_lo, block_hi):
-        elems, real = _lane_elements(b, lane_elem)
-        U = _corners(elems, node_u, node_v, elem_nodes, beta, rayleigh)
+        elems, real = _lane_elements(b, model.lane_elem)
+        U = _corners(elems, state.node_u, state.node_v, model.elem_nodes, beta, rayleigh)
         f = [[_splat(0.0), _splat(0.0)] for _a in ti.static(range(4))]
         W, min_j, ev = _element_forces(
             b,
@@ -417,17 +397,11 @@ def solid_forces(
             real,
             U,
             f,
-            block_model[b],
-            lane_grad,
-            lane_weight,
-            lane_dX,
-            lane_area0,
-            lane_params,
+            model.block_model[b],
+            model,
+            state,
             visc_terms,
             visc_mode,
-            elem_visc_S,
-            elem_visc_Q,
-            visc_coeff,
             viscous,
             laws,
         )
@@ -438,33 +412,22 @@ def solid_forces(
             # a spare lane computes its block's element again: writing it again changes nothing,
             # and the stores stay free of branches
             e = elems[ln]
-            elem_J[e] = jbar[ln]
+            work.elem_J[e] = jbar[ln]
             bad_elem = ti.max(bad_elem, ti.select(bad[ln], e + 1, 0))
             energy += ti.select(real[ln], W[ln], 0.0)
             for a in ti.static(range(4)):
-                slot_force[4 * e + a] = -ti.Vector([f[a][0][ln], f[a][1][ln]])
+                work.slot_force[4 * e + a] = -ti.Vector([f[a][0][ln], f[a][1][ln]])
         if bad_elem > 0:
-            diag[part + P_BAD_ELEM] = bad_elem
-    diag[part + P_SE] += energy
+            ctl.diag[part + P_BAD_ELEM] = bad_elem
+    ctl.diag[part + P_SE] += energy
 
 
 @ti.func
 def solid_stiffness_bound(
     n_block,
-    node_u: ti.template(),
-    elem_nodes: ti.template(),
-    lane_elem: ti.template(),
-    block_model: ti.template(),
-    lane_grad: ti.template(),
-    lane_weight: ti.template(),
-    lane_dX: ti.template(),
-    lane_area0: ti.template(),
-    lane_params: ti.template(),
-    elem_visc_S: ti.template(),
-    elem_visc_Q: ti.template(),
-    visc_coeff: ti.template(),
-    node_stiffness: ti.template(),
-    elem_tangent: ti.template(),
+    model: ti.template(),
+    state: ti.template(),
+    work: ti.template(),
     laws: ti.template(),
 ):
     """Gershgorin bound of each node's stiffness row sum (N/m per unit depth): the absolute row
@@ -473,13 +436,13 @@ def solid_stiffness_bound(
     formed column by column from central differences of the element force (step 1e-6 of the
     element size in f64, 1e-3 in f32: truncation and round-off both far below the 1 % that
     matters for masses), so it is exact for every law the element force implements. K_e itself
-    goes to elem_tangent[e, 2a + i, 2b + j] (for the coarse modes' masses, `tisim.coarse`)."""
+    goes to work.elem_tangent[e, 2a + i, 2b + j] (for the coarse modes' masses, `tisim.coarse`)."""
     rel = ti.static(1e-3 if impl.get_runtime().default_fp == ti.f32 else 1e-6)
     ti.loop_config(serialize=True)
     for b in range(n_block):
-        elems, real = _lane_elements(b, lane_elem)
-        U = _corners(elems, node_u, node_u, elem_nodes, 0.0, False)
-        h = rel * ti.sqrt(ti.abs(lane_area0[b]))
+        elems, real = _lane_elements(b, model.lane_elem)
+        U = _corners(elems, state.node_u, state.node_u, model.elem_nodes, 0.0, False)
+        h = rel * ti.sqrt(ti.abs(model.lane_area0[b]))
         row = ti.Matrix.zero(float, 8, LANES)  # row sums of |K_e|, row 2a + i
         for c in range(8):
             # one column of K_e: (f(U + h e_c) - f(U - h e_c)) / 2h, the two evaluations in one
@@ -498,17 +461,11 @@ def solid_stiffness_bound(
                     real,
                     Up,
                     f,
-                    block_model[b],
-                    lane_grad,
-                    lane_weight,
-                    lane_dX,
-                    lane_area0,
-                    lane_params,
+                    model.block_model[b],
+                    model,
+                    state,
                     0,
                     VISCO_OFF,
-                    elem_visc_S,
-                    elem_visc_Q,
-                    visc_coeff,
                     False,
                     laws,
                 )
@@ -521,8 +478,8 @@ def solid_stiffness_bound(
                     k = col[r, ln] / (2.0 * h[ln])
                     row[r, ln] += ti.abs(k)
                     if real[ln]:
-                        elem_tangent[elems[ln], r, c] = k
+                        work.elem_tangent[elems[ln], r, c] = k
         for ln in ti.static(range(LANES)):
             if real[ln]:
                 for a in ti.static(range(4)):
-                    node_stiffness[elem_nodes[elems[ln], a]] += ti.max(row[2 * a, ln], row[2 * a + 1, ln])
+                    work.node_stiffness[model.elem_nodes[elems[ln], a]] += ti.max(row[2 * a, ln], row[2 * a + 1, ln])
