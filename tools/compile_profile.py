@@ -9,7 +9,7 @@ function's code costs of it.
 Runs one increment (0.1 mm) of scenes/single_bubble.yaml on one thread with a fresh,
 empty offline cache, and prints the seconds of each kernel's first launch (its compile;
 the launch itself is milliseconds). `--stub NAME` replaces a kernel function of
-tisim.kernels (step, solid, contact, membrane) by an empty one before compiling: a
+tisim.kernels (KERNEL_MODULES) by an empty one before compiling: a
 diagnostic of how much of the compile that function's code is; the run's numbers are
 then meaningless. Only functions whose result the caller does not use can be emptied
 (solid_forces, contact_search, contact_forces, membrane_forces, _mode_residuals, ...).
@@ -36,7 +36,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-KERNEL_MODULES = ("step", "solid", "contact", "membrane")
+KERNEL_MODULES = ("step", "forces", "relaxation", "true_dynamics", "update", "bound", "solid", "contact", "membrane")
 
 
 def _stub(names: list[str], folder: Path) -> None:
@@ -97,7 +97,7 @@ def ir_report(stub: list[str]) -> int:
         if line == "kernel {":
             dump = []
         elif dump is not None and line == "}":
-            if any("in advance:" in x for x in dump[:400]):
+            if any("in advance:" in x or "in advance_threads:" in x for x in dump[:400]):  # its body
                 total, final_funcs = _ir_counts(dump)
                 if not seen or total != seen[-1][1]:
                     seen.append((len(seen), total))
