@@ -14,6 +14,7 @@ of each pair and their median, and whether both states are still bitwise the sam
 from __future__ import annotations
 
 import argparse
+import ast
 import importlib
 import io
 import statistics
@@ -35,8 +36,14 @@ def export(rev: str, folder: Path) -> None:
         tar.extractall(folder, filter="data")
     (folder / "tisim").rename(folder / "tisim_rev")
     for path in (folder / "tisim_rev").rglob("*.py"):
-        if "from tisim" in path.read_text() or "import tisim" in path.read_text():
-            raise SystemExit(f"{rev}: {path.name} imports tisim absolutely; it cannot be loaded beside this checkout")
+        for node in ast.walk(ast.parse(path.read_text())):
+            absolute = (
+                isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").startswith("tisim")
+            ) or (isinstance(node, ast.Import) and any(a.name.startswith("tisim") for a in node.names))
+            if absolute:
+                raise SystemExit(
+                    f"{rev}: {path.name} imports tisim absolutely; it cannot be loaded beside this checkout"
+                )
 
 
 def launcher(pkg: str):
