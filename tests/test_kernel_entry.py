@@ -42,8 +42,9 @@ def test_device_uploads_the_table_arrays_with_their_types(harness_factory):
     for name, arr in dev.arrays.items():
         dtype = str(getattr(arr, "element_type", arr.dtype))
         assert {"int": "i32", "float": "f32", "f64": "f64"}[A.BY_NAME[name].dtype] in dtype, (name, dtype)
+    dev.put("node_group", dev.get("node_group"))  # `get` gives float64 copies: integral values go back
     with pytest.raises(TypeError, match="node_group"):
-        dev.put("node_group", np.zeros(model.n_nodes))  # float values for an int array
+        dev.put("node_group", np.full(model.n_nodes, 0.5))  # fractions for an int array
     with pytest.raises(TypeError, match="node_speed"):
         dev.put("node_speed", np.zeros(model.n_nodes))  # not in the table
 

@@ -64,3 +64,20 @@ def test_an_error_in_the_main_process_stops_the_helper_without_drawing(tmp_path)
             raise ZeroDivisionError("the run failed")
     assert proc.returncode is not None and time.perf_counter() - t0 < 20.0
     assert not (tmp_path / "never.png").exists()
+
+
+def test_figures_drawn_from_several_threads_at_once(tmp_path):
+    """`tisim reproduce` draws its two configurations' search figures from two threads; pyplot
+    and matplotlib's mathtext parser are not thread-safe (a ParseException on the $^2$ of the
+    stiffness label was seen), so every drawing function holds one lock (`result.draws_figure`)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    d = np.linspace(0.0, 3.0, 7)
+
+    def draw(k):
+        for j in range(4):
+            draw_curves([(d, (k + 1) * d**2, f"F$^2$ {k}")], tmp_path / f"c{k}_{j}.png", title=r"N/m$^2$ $\alpha$")
+
+    with ThreadPoolExecutor(6) as pool:
+        list(pool.map(draw, range(6)))
+    assert len(list(tmp_path.glob("c*.png"))) == 24

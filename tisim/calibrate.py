@@ -37,7 +37,14 @@ from typing import Callable
 
 import numpy as np
 
-from .result import atomic_write_text, load_fields, save_figure, strict_json, write_json  # noqa: F401 (strict_json: tools)
+from .result import (  # noqa: F401 (strict_json: tools)
+    atomic_write_text,
+    draws_figure,
+    load_fields,
+    save_figure,
+    strict_json,
+    write_json,
+)
 from .outlock import locks_output
 from .scene import SceneError, load_scene, parse_yaml
 from .studyspec import Spec, assignments, load_spec
@@ -510,6 +517,7 @@ def _csv(spec: Spec, trials: list[dict]) -> str:
     return buf.getvalue()
 
 
+@draws_figure
 def plot_convergence(trials: list[dict], path) -> None:
     """Objective per trial (log scale; failed trials marked) and the best so far, one line per study."""
     import matplotlib
@@ -550,6 +558,7 @@ def pareto_front(points: np.ndarray) -> np.ndarray:
     return np.array(keep, dtype=int)
 
 
+@draws_figure
 def plot_pareto(spec: Spec, trials: list[dict], path) -> None:
     """|error| of the two `pareto` targets for every complete trial, the non-dominated front joined."""
     import matplotlib

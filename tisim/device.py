@@ -187,9 +187,12 @@ class DeviceArrays:
         """Upload (allocating on first use); empty arrays get one dummy row (loops use counts)."""
         value = np.asarray(value)
         spec = A.BY_NAME.get(name)
-        is_float = np.issubdtype(value.dtype, np.floating)
-        if spec is None or is_float != (spec.dtype != "int"):
-            raise TypeError(f"DeviceArrays.put: {name!r} with {value.dtype} values does not fit the array table")
+        if spec is None:
+            raise TypeError(f"DeviceArrays.put: {name!r} is not in the array table (kernels/arrays.py)")
+        is_float = spec.dtype != "int"
+        if not is_float and np.issubdtype(value.dtype, np.floating) and not np.array_equal(value, np.round(value)):
+            # `get` returns float64 copies, so integral floats come back; fractions are a mistake
+            raise TypeError(f"DeviceArrays.put: {name!r} is an int array; got fractional {value.dtype} values")
         vec = name in _VECTOR
         shape = value.shape
         if shape and shape[0] == 0:

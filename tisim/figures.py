@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .mesh.fingertip import SOFT_TISSUE
-from .result import Fields, load_fields, save_figure
+from .result import Fields, draws_figure, load_fields, save_figure
 
 
 def _plt():
@@ -62,6 +62,7 @@ def _plate(ax, xlim):
     ax.fill_between(xlim, -0.6, 0.0, color="0.85", zorder=0)
 
 
+@draws_figure
 def plot_shapes(path, family: dict, titles: dict) -> None:
     """Top row: bubbles and fingertip at touch for every dp0; bottom row: the bubbles
     enlarged, where the inflation shows."""
@@ -109,6 +110,7 @@ def plot_shapes(path, family: dict, titles: dict) -> None:
     save_figure(fig, path)
 
 
+@draws_figure
 def plot_families(path, family: dict, titles: dict, reference_force: float) -> None:
     """Fig. 4: force (N/m) against bone displacement (mm), one panel per setup and one curve per initial
     pressure, with the reference force (N/m) drawn as a dotted line."""
@@ -128,6 +130,7 @@ def plot_families(path, family: dict, titles: dict, reference_force: float) -> N
     save_figure(fig, path)
 
 
+@draws_figure
 def plot_stiffness(path, optimum: dict, study_min: dict) -> None:
     """Secant stiffness (N/m^2) against initial pressure dp0/p_at for each setup's search (`OptimizeResult`):
     the study's pressures, the search points and the minimum, beside the study's minimum (dashed)."""
@@ -152,6 +155,7 @@ def plot_stiffness(path, optimum: dict, study_min: dict) -> None:
     save_figure(fig, path)
 
 
+@draws_figure
 def plot_maps(path, states: list, peaks_of: list, force: float, title: str) -> None:
     """One row per state: vertical displacement relative to the bone (nodes) and J - 1
     (elements) on the deformed mesh; `peaks_of[i]` holds state i's strain maxima."""

@@ -24,7 +24,7 @@ import numpy as np
 
 from .curves import stiffness
 from .outlock import locks_output
-from .result import atomic_write_text, save_figure, write_json
+from .result import atomic_write_text, draws_figure, save_figure, write_json
 from .scene import SceneError, load_scene
 from .sweep import Case, CaseResult, SceneSource, Workers, run_cases
 
@@ -289,6 +289,7 @@ def stiffness_label(kind: str, at_force: float | None) -> str:
     return "secant stiffness F(d_max)/d_max [N/m$^2$]"
 
 
+@draws_figure
 def plot_search(res: OptimizeResult, path) -> None:
     """Plot stiffness against the parameter for every converged run (coloured by round), star the minimum
     and mark runs that did not converge; saved as a PNG at `path`."""

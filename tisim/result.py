@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import io
 import json
 import math
 import os
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -307,6 +309,24 @@ def plot_force_displacement(results: list, path, title: str = "", labels: list |
     draw_curves([_curve(r, labels[i] if labels else None) for i, r in enumerate(results)], path, title)
 
 
+# pyplot keeps global state and matplotlib's mathtext parser is not thread-safe: `tisim reproduce`
+# runs its two configurations in threads, each drawing its search figure, so every function that
+# draws holds this lock (seen: "ParseException ... at char 0" for an axis label with $^2$)
+_PYPLOT_LOCK = threading.RLock()
+
+
+def draws_figure(func):
+    """Decorator: run a figure-drawing function under the one pyplot lock of the process."""
+
+    @functools.wraps(func)
+    def locked(*args, **kwargs):
+        with _PYPLOT_LOCK:
+            return func(*args, **kwargs)
+
+    return locked
+
+
+@draws_figure
 def draw_curves(curves: list, path, title: str = "") -> None:
     """Force-displacement curves [(d in mm, F in N/m, label), ...] into one PNG at `path`."""
     import matplotlib

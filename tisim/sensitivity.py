@@ -32,6 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .result import draws_figure
+
 MIN_GROUPS = 2  # trajectories (Morris) or base samples (Sobol) needed for a spread and a confidence interval
 _LEVEL_EPS = 1e-9  # unit coordinates on a level boundary (Morris grid points k/(levels-1)) must not round down
 
@@ -243,6 +245,7 @@ def _check_method(method: str) -> None:
 # ----------------------------------------------------------------------------- reporting
 
 
+@draws_figure
 def plot_indices(result: dict, path, method: str, title: str = "") -> None:
     """One horizontal bar chart per output into the PNG `path`: mu_star with its confidence interval
     (Morris), or S1 and ST side by side with theirs (Sobol); the most influential factor on top."""
