@@ -20,6 +20,9 @@ from tisim.studyspec import evaluate_expression, load_spec
 
 from conftest import PROBE_SCENE
 
+# under pytest-xdist all of the module on one worker: the module's reference runs (`truth`), computed once
+pytestmark = pytest.mark.xdist_group("calibrate")
+
 TRUE = {"height": 3.5e-3, "wall": 0.3e-3}
 
 

@@ -8,6 +8,9 @@ import tisim
 from conftest import SCENES
 from tisim.runtime import init_taichi
 
+# under pytest-xdist all of the module on one worker: the module's single-bubble and bare-finger runs, computed once
+pytestmark = pytest.mark.xdist_group("quasistatic")
+
 COARSE = ["mesh.element_size=0.8e-3", "loading.increments=5"]
 
 

@@ -24,6 +24,9 @@ from tisim.result import load_fields
 
 from conftest import ROOT
 
+# under pytest-xdist all of the module on one worker: one `tisim reproduce --quick` shared by the module's tests
+pytestmark = pytest.mark.xdist_group("reproduction")
+
 
 @pytest.fixture(scope="module")
 def both(tmp_path_factory):

@@ -44,8 +44,9 @@ def test_six_case_sweep_on_a_local_dask_cluster_matches_the_local_sweep(tmp_path
     ]
 
 
-def test_unreachable_scheduler_is_a_clear_input_error(tmp_path):
+def test_unreachable_scheduler_is_a_clear_input_error(tmp_path, monkeypatch):
     pytest.importorskip("distributed")
+    monkeypatch.setattr("tisim.sweep.SCHEDULER_TIMEOUT_S", 1.0)  # nothing listens there: no need to wait 10 s
     with pytest.raises(SceneError, match="--scheduler tcp://127.0.0.1:9: cannot connect"):
         sweep(SCENES / "single_bubble.yaml", PARAMS[:1], tmp_path, overrides=COARSE, scheduler="tcp://127.0.0.1:9")
 

@@ -22,6 +22,9 @@ from tisim.model import build_model
 from tisim.scene import load_scene
 from tisim.solver import NumericalFailure, check_threads
 
+# under pytest-xdist all of the module on one worker: the module's pair of harnesses, built once
+pytestmark = pytest.mark.xdist_group("threads")
+
 
 def test_barrier_orders_the_threads_memory():
     """2 threads, 2,000 rounds of write-own-half, barrier, read-all: no stale value, the
@@ -35,7 +38,7 @@ def test_barrier_orders_the_threads_memory():
 
 def test_threads_that_cannot_meet_end_with_a_diagnostic():
     """Two kernel threads on a one-thread Taichi pool run one after the other: the first waits
-    SPIN_LIMIT rounds at its barrier, then the launch goes on without barriers and flags
+    SPIN_LIMIT rounds at its barrier (lowered here), then the launch goes on without barriers and flags
     D_THREADS_LOST (in a fresh process: its runtime has one thread)."""
     script = textwrap.dedent(
         f"""
@@ -44,6 +47,8 @@ def test_threads_that_cannot_meet_end_with_a_diagnostic():
         import taichi as ti
         from barrier_probe import run_probe
         from tisim.kernels import diag as D
+        from tisim.kernels import parallel as T
+        T.SPIN_LIMIT = 1 << 22  # read when the probe compiles: the same code, seconds less waiting
         ti.init(arch=ti.cpu, cpu_max_num_threads=1, offline_cache=False, log_level=ti.ERROR)
         wrong, ip, diag = run_probe(2, 1, n=64)
         print(int(diag[D.D_THREADS_LOST]))

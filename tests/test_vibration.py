@@ -23,6 +23,9 @@ from tisim.vibration import prepare, simulate_vibration, write
 
 from conftest import SCENES
 
+# under pytest-xdist all of the module on one worker: one preload state file shared by the module's tests
+pytestmark = pytest.mark.xdist_group("vibration")
+
 COARSE = [
     "mesh.element_size=1.5e-3",
     "loading.increments=4",

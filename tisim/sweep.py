@@ -299,6 +299,9 @@ def _collect(workers: Workers, args: dict, first: int, finished) -> None:
         finished(done, futures[fut], *fut.result())
 
 
+SCHEDULER_TIMEOUT_S = 10.0  # how long to try to reach a Dask scheduler (it retries a refused connection)
+
+
 def _run_on_cluster(address: str, args: dict, first: int, finished) -> None:
     """The cases on a Dask distributed cluster (`pip install tisim[dask]`)."""
     try:
@@ -309,7 +312,7 @@ def _run_on_cluster(address: str, args: dict, first: int, finished) -> None:
             f"--scheduler {address}: Dask distributed is not installed (pip install 'tisim[dask]')"
         ) from None
     try:
-        client = Client(address, timeout=10)
+        client = Client(address, timeout=SCHEDULER_TIMEOUT_S)
     except (OSError, TimeoutError) as exc:
         raise SceneError(f"--scheduler {address}: cannot connect to a Dask scheduler there ({exc})") from None
     with client:
