@@ -40,8 +40,6 @@ from .params import (
     I_FINGER_NODES,
     I_HINGES,
     I_MODES,
-    I_MOVE,
-    I_NODES,
     I_PROBE,
     I_SEGMENT_NORMALS,
     I_SEGS,
@@ -84,6 +82,10 @@ def _gather(node_lo, node_hi, model: ti.template(), work: ti.template()):
 def forces(
     t,
     n_thread,
+    part,
+    node_lo,
+    node_hi,
+    move,
     do_search,
     model: ti.template(),
     state: ti.template(),
@@ -93,21 +95,21 @@ def forces(
     laws: ti.template(),
 ):
     """Thread t's share of the force evaluation at the current state (into work.node_r and
-    ctl.diag; the threads meet at the barriers). `do_search`: the contact search runs first.
+    ctl.diag; the threads meet at the barriers): its partial sums at ctl.diag[part + P_*], its
+    nodes node_lo..node_hi - 1 (`step._step` computes both once for the step). `move`: a step
+    follows (else the viscous history stays as it is). `do_search`: the contact search runs first.
     `variant` (`kernels.variant`): the code compiled in; with DYNAMIC the plate stands where its
     table puts it at this step, and the solids add their Rayleigh and Prony stresses."""
     dynamic = ti.static(V.has(variant, V.DYNAMIC))
     iparams = ti.static(ctl.iparams)
     fparams = ti.static(ctl.fparams)
-    part = D.DIAG_HEAD + t * D.N_PART  # this thread's partial sums
     visc_mode = iparams[I_VISCO_MODE]
-    if iparams[I_MOVE] == 0 and visc_mode != VISCO_INIT:
+    if not move and visc_mode != VISCO_INIT:
         visc_mode = VISCO_OFF  # evaluating only: leave the viscous history alone
     plate_y = 0.0
     if ti.static(dynamic):
         plate_y = model.plate_motion[int(ctl.diag[D.D_STEPS]) - iparams[I_TABLE_START]]
     slave_lo, slave_hi = span(iparams[I_SLAVES], t, n_thread)
-    node_lo, node_hi = span(iparams[I_NODES], t, n_thread)
     block_lo, block_hi = span(n_solid_blocks(model, ctl), t, n_thread)
     if t == 0:
         _reset_step_diag(ctl.diag)

@@ -23,7 +23,6 @@ from .params import (
     F_DT,
     I_DAMPING,
     I_MODES,
-    I_NODES,
     I_THREADS,
 )
 from .update import GROUP_C, GROUP_DU, GROUP_G, NODE_MODES, central_difference, nonfinite
@@ -203,11 +202,20 @@ def _damping_and_modes(start, model: ti.template(), state: ti.template(), work: 
 
 
 @ti.func
-def update(t, n_thread, start, model: ti.template(), state: ti.template(), work: ti.template(), ctl: ti.template()):
+def update(
+    t,
+    n_thread,
+    part,
+    node_lo,
+    node_hi,
+    start,
+    model: ti.template(),
+    state: ti.template(),
+    work: ti.template(),
+    ctl: ti.template(),
+):
     """Thread t's share of a relaxation step after the force evaluation: the coarse modes' sums
     and the Rayleigh quotient, then (thread 0) the damping and the modes' update, then the nodes."""
-    part = D.DIAG_HEAD + t * D.N_PART
-    node_lo, node_hi = span(ctl.iparams[I_NODES], t, n_thread)
     grp_lo, grp_hi = span(_n_mode_groups(ctl.iparams[I_MODES], model.mode_group), t, n_thread)
     _mode_group_sums(grp_lo, grp_hi, model, work)
     _rayleigh_sums(node_lo, node_hi, part, state, work, ctl)

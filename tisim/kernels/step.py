@@ -19,8 +19,8 @@ from . import diag as D
 from . import relaxation, true_dynamics
 from . import variant as V
 from .forces import forces
-from .parallel import THREAD_STRIDE, barrier, combine_partials, leave
-from .params import I_MOVE, I_SEARCH_INTERVAL, I_THREADS
+from .parallel import THREAD_STRIDE, barrier, combine_partials, leave, span
+from .params import I_MOVE, I_NODES, I_SEARCH_INTERVAL, I_THREADS
 
 
 @ti.func
@@ -34,17 +34,19 @@ def _step(
     variant: ti.template(),
     laws: ti.template(),
 ):
-    """One step, thread t's share."""
+    """One step, thread t's share: its partial sums' offset and its nodes computed once for both parts."""
     diag = ti.static(ctl.diag)
     n_thread = ctl.iparams[I_THREADS]
     move = ctl.iparams[I_MOVE] != 0
+    part = D.DIAG_HEAD + t * D.N_PART  # this thread's partial sums
     start = 0.5 if diag[D.D_STEPS] == 0.0 else 1.0  # central difference from rest: half a step first
-    forces(t, n_thread, do_search, model, state, work, ctl, variant, laws)
+    node_lo, node_hi = span(ctl.iparams[I_NODES], t, n_thread)
+    forces(t, n_thread, part, node_lo, node_hi, move, do_search, model, state, work, ctl, variant, laws)
     if move:
         if ti.static(V.has(variant, V.DYNAMIC)):
-            true_dynamics.update(t, n_thread, start, model, state, work, ctl)
+            true_dynamics.update(t, n_thread, part, node_lo, node_hi, start, model, state, work, ctl)
         else:
-            relaxation.update(t, n_thread, start, model, state, work, ctl)
+            relaxation.update(t, n_thread, part, node_lo, node_hi, start, model, state, work, ctl)
     barrier(n_thread, ctl.iparams, diag)
     if t == 0:
         combine_partials(n_thread, diag)

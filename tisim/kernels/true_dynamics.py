@@ -14,7 +14,7 @@ import taichi as ti
 
 from . import diag as D
 from ..enums import GROUP_BONE
-from .parallel import barrier, span
+from .parallel import barrier
 from .params import (
     DAMP_NONE,
     F_BONE_INV_MASS,
@@ -23,7 +23,6 @@ from .params import (
     F_DT,
     I_BONE_RIGID,
     I_DAMPING,
-    I_NODES,
     I_TABLE_START,
     I_THREADS,
 )
@@ -67,13 +66,22 @@ def _damping_and_bone(start, ctl: ti.template()):
 
 
 @ti.func
-def update(t, n_thread, start, model: ti.template(), state: ti.template(), work: ti.template(), ctl: ti.template()):
+def update(
+    t,
+    n_thread,
+    part,
+    node_lo,
+    node_hi,
+    start,
+    model: ti.template(),
+    state: ti.template(),
+    work: ti.template(),
+    ctl: ti.template(),
+):
     """Thread t's share of a dynamic step after the force evaluation: the force on the bone,
     then (thread 0) the damping and the bone's motion, then the nodes with the plate's and the
     bone's velocities."""
     diag = ti.static(ctl.diag)
-    part = D.DIAG_HEAD + t * D.N_PART
-    node_lo, node_hi = span(ctl.iparams[I_NODES], t, n_thread)
     _bone_force_sums(node_lo, node_hi, part, model, work, ctl)
     barrier(n_thread, ctl.iparams, diag)
     if t == 0:
