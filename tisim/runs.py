@@ -50,7 +50,7 @@ class RunKind:
 
 def _num(v, fmt: str = ".4g") -> str:
     """A number for the console; "undefined" where it has none (e.g. a stiffness at d = 0)."""
-    return "undefined" if v is None or not math.isfinite(v) else format(v, fmt)
+    return "undefined" if v is None or not math.isfinite(v) else format(v + 0.0, fmt)  # + 0.0: no "-0"
 
 
 def _quasistatic(scene: Scene, outdir, say, tick) -> RunOutcome:
