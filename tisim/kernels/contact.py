@@ -57,6 +57,22 @@ from ..enums import (
     KIND_WALL,
 )
 
+from .nodes import node_x
+from .params import (
+    F_CONTACT_SMOOTH,
+    F_DEPTH_MAX,
+    F_DT,
+    F_MU,
+    F_PENALTY,
+    F_PROBE_R,
+    F_PROBE_X,
+    F_PROBE_Y,
+    I_FINGER_NODES,
+    I_MODES,
+    I_PROBE,
+    I_SEGMENT_NORMALS,
+    I_SLAVES,
+)
 from .diag import (
     D_CONTACT_E,
     D_FINGER_FX,
@@ -71,12 +87,6 @@ from .diag import (
 )
 
 SEARCH_BOX = 16  # consecutive surface segments per bounding box of the contact search
-
-
-@ti.func
-def _x(node_X: ti.template(), node_u: ti.template(), i):
-    """Current position in f64: contact geometry is evaluated in f64 whatever the precision."""
-    return ti.cast(node_X[i], ti.f64) + node_u[i]
 
 
 @ti.func
@@ -132,11 +142,11 @@ def search_boxes(
     current positions, for `contact_search`."""
     for k in range(box_lo, box_hi):
         lo, hi = _box_segments(k, n_skin_seg, n_surf_seg)
-        x0 = _x(model.node_X, state.node_u, model.surf_seg_nodes[lo, 0])
+        x0 = node_x(model, state, model.surf_seg_nodes[lo, 0])
         b = ti.Vector([x0[0], x0[1], x0[0], x0[1]], dt=ti.f64)
         for q in range(lo, hi):
             for e in ti.static(range(2)):
-                x = _x(model.node_X, state.node_u, model.surf_seg_nodes[q, e])
+                x = node_x(model, state, model.surf_seg_nodes[q, e])
                 b = ti.Vector([ti.min(b[0], x[0]), ti.min(b[1], x[1]), ti.max(b[2], x[0]), ti.max(b[3], x[1])])
         work.surf_box[k] = b
 
@@ -159,14 +169,11 @@ def _nearest_in_boxes(
     box_hi,
     radius,
     own_chain,
-    node_X: ti.template(),
-    node_u: ti.template(),
-    surf_seg_nodes: ti.template(),
-    surf_seg_body: ti.template(),
-    surf_box: ti.template(),
+    model: ti.template(),
+    state: ti.template(),
+    work: ti.template(),
     n_skin_seg,
     n_surf_seg,
-    body_chain: ti.template(),
     self_exclude,
 ):
     """The segment of boxes box_lo..box_hi - 1 nearest to slave node n at x (-1 if none within
@@ -178,17 +185,17 @@ def _nearest_in_boxes(
     best = -1
     best_d = radius
     for k in range(box_lo, box_hi):
-        if _box_within(x, surf_box[k], best_d + 2.0 * margin):
+        if _box_within(x, work.surf_box[k], best_d + 2.0 * margin):
             lo, hi = _box_segments(k, n_skin_seg, n_surf_seg)
             for q in range(lo, hi):
-                a = surf_seg_nodes[q, 0]
-                b = surf_seg_nodes[q, 1]
+                a = model.surf_seg_nodes[q, 0]
+                b = model.surf_seg_nodes[q, 1]
                 ok = True
                 if own_chain:
-                    if surf_seg_body[q] == body:
-                        start = body_chain[body, 0]
-                        count = body_chain[body, 1]
-                        closed = body_chain[body, 2]
+                    if model.surf_seg_body[q] == body:
+                        start = model.body_chain[body, 0]
+                        count = model.body_chain[body, 1]
+                        closed = model.body_chain[body, 2]
                         near = ti.min(
                             _chain_distance(n - start, a - start, count, closed),
                             _chain_distance(n - start, b - start, count, closed),
@@ -196,7 +203,7 @@ def _nearest_in_boxes(
                         if near <= self_exclude:
                             ok = False
                 if ok:
-                    xi, c = _closest_on_segment(x, _x(node_X, node_u, a), _x(node_X, node_u, b))
+                    xi, c = _closest_on_segment(x, node_x(model, state, a), node_x(model, state, b))
                     d = (x - c).norm()
                     if q == current:
                         d -= margin
@@ -229,7 +236,7 @@ def contact_search(
     for p in range(slave_lo, slave_hi):
         if do_search != 0:
             n = model.slave_node[p]
-            x = _x(model.node_X, state.node_u, n)
+            x = node_x(model, state, n)
             flags = model.slave_flags[p]
             body = model.slave_body[p]
             # the skin (column 0) and the membranes (1) in a runtime loop: one copy of the search in
@@ -246,14 +253,11 @@ def contact_search(
                         ti.select(skin, n_skin_box, n_box),
                         radius,
                         not skin,
-                        model.node_X,
-                        state.node_u,
-                        model.surf_seg_nodes,
-                        model.surf_seg_body,
-                        work.surf_box,
+                        model,
+                        state,
+                        work,
                         n_skin_seg,
                         n_surf_seg,
-                        model.body_chain,
                         self_exclude,
                     )
 
@@ -271,9 +275,7 @@ def node_normals(
     for p in range(slave_lo, slave_hi):
         a = model.slave_neighbors[p, 0]
         b = model.slave_neighbors[p, 1]
-        t = _x(model.node_X, state.node_u, b) - _x(
-            model.node_X, state.node_u, a
-        )  # f64, stored in f64 (penalty x offset amplifies errors)
+        t = node_x(model, state, b) - node_x(model, state, a)  # f64, stored in f64 (penalty x offset amplifies errors)
         work.node_normal[model.slave_node[p]] = ti.Vector([t[1], -t[0]]) / t.norm()
 
 
@@ -292,38 +294,27 @@ def _normal_force(k, depth, delta):
 
 
 @ti.func
-def _friction(
-    on: ti.template(),
-    slave_slip: ti.template(),
-    slave_friction: ti.template(),
-    slave_friction_start: ti.template(),
-    p,
-    kind,
-    k,
-    slip,
-    mu,
-    fn,
-):
+def _friction(on: ti.template(), state: ti.template(), p, kind, k, slip, mu, fn):
     """Accumulate the slip of this step and return the return-mapped tangential force; 0
     without friction compiled in (`on`: the kernel variant; then mu = 0, the force is 0 and
     the slip, which only friction reads, is left alone)."""
     ft = 0.0
     if ti.static(on):
-        s = slave_slip[p, kind] + slip
-        slave_slip[p, kind] = s
+        s = state.slave_slip[p, kind] + slip
+        state.slave_slip[p, kind] = s
         lim = mu * fn
-        ft = ti.math.clamp(slave_friction_start[p, kind] - k * s, -lim, lim)
-        slave_friction[p, kind] = ft
+        ft = ti.math.clamp(state.slave_friction_start[p, kind] - k * s, -lim, lim)
+        state.slave_friction[p, kind] = ft
     return ft
 
 
 @ti.func
-def _keep_friction(on: ti.template(), slave_friction: ti.template(), p, kind, ft):
+def _keep_friction(on: ti.template(), state: ti.template(), p, kind, ft):
     """A contact without tangential force this step carries no friction force over (with
-    friction compiled in; without, slave_friction stays 0)."""
+    friction compiled in; without, state.slave_friction stays 0)."""
     if ti.static(on):
         if ft == 0.0:
-            slave_friction[p, kind] = 0.0
+            state.slave_friction[p, kind] = 0.0
 
 
 @ti.func
@@ -361,34 +352,38 @@ def _record(diag: ti.template(), depth, energy, fn, node, kind):
 
 @ti.func
 def contact_forces(
-    n_slave,
+    plate_y,
     model: ti.template(),
     state: ti.template(),
     work: ti.template(),
     ctl: ti.template(),
-    penalty,
-    mu,
-    dt,
-    plate_y,
-    probe_center,
-    probe_radius,
-    probe_active,
-    depth_max,
-    delta,
-    segment_normals,
-    n_finger,
-    modal,
     friction: ti.template(),
     probe: ti.template(),
 ):
-    """The penalty forces of every slave (serial), their energies and contact sums into ctl.diag.
-    `friction` and `probe` (compile time, the kernel variant: `kernels.variant`) compile the
-    friction and the probe in."""
+    """The penalty forces of every slave (serial), their energies and contact sums into ctl.diag,
+    with the plate at height plate_y. Parameters from ctl (`kernels.params`): penalty per unit
+    area, friction coefficient, step, probe, depth bound, smoothing delta, normals, finger nodes,
+    coarse modes. `friction` and `probe` (compile time, the kernel variant: `kernels.variant`)
+    compile the friction and the probe in."""
+    fparams = ti.static(ctl.fparams)
+    iparams = ti.static(ctl.iparams)
+    n_slave = iparams[I_SLAVES]
+    penalty = fparams[F_PENALTY]
+    mu = fparams[F_MU]
+    dt = fparams[F_DT]
+    probe_center = ti.Vector([fparams[F_PROBE_X], fparams[F_PROBE_Y]])
+    probe_radius = fparams[F_PROBE_R]
+    probe_active = iparams[I_PROBE]
+    depth_max = fparams[F_DEPTH_MAX]
+    delta = fparams[F_CONTACT_SMOOTH]
+    segment_normals = iparams[I_SEGMENT_NORMALS]
+    n_finger = iparams[I_FINGER_NODES]
+    modal = iparams[I_MODES]
     k_tangent = 2.0 if mu > 0.0 else 1.0  # friction adds a tangential spring of the same stiffness
     ti.loop_config(serialize=True)  # masters receive forces from many slaves: fixed order, no atomics
     for p in range(n_slave):
         n = model.slave_node[p]
-        x = _x(model.node_X, state.node_u, n)
+        x = node_x(model, state, n)
         v = state.node_v[n]
         k = penalty * model.slave_geometry[p, 0]  # tributary length
         off = model.slave_geometry[p, 1]  # half wall thickness (membranes) or 0
@@ -406,18 +401,7 @@ def contact_forces(
                 if g < 0.0:
                     fn, en = _normal_force(k, -g, delta)
                     slip = ti.select(on_plate, v[0], v[1]) * dt
-                    ft = _friction(
-                        friction,
-                        state.slave_slip,
-                        state.slave_friction,
-                        state.slave_friction_start,
-                        p,
-                        kind,
-                        k,
-                        slip,
-                        mu,
-                        fn,
-                    )
+                    ft = _friction(friction, state, p, kind, k, slip, mu, fn)
                     _apply(
                         work.node_r,
                         n,
@@ -429,7 +413,7 @@ def contact_forces(
                         ctl.diag[D_PLATE_FY] += fn
                     _record(ctl.diag, -g, en, fn, n, kind)
                     work.node_contact_k[n] += k * k_tangent * (1.0 + sigma_n)
-            _keep_friction(friction, state.slave_friction, p, kind, ft)
+            _keep_friction(friction, state, p, kind, ft)
 
         if ti.static(probe):  # the kernel variant with a probe
             ft = 0.0
@@ -441,24 +425,13 @@ def contact_forces(
                     nrm = d / dist
                     tn = ti.Vector([-nrm[1], nrm[0]])
                     fn, en = _normal_force(k, -g, delta)
-                    ft = _friction(
-                        friction,
-                        state.slave_slip,
-                        state.slave_friction,
-                        state.slave_friction_start,
-                        p,
-                        KIND_PROBE,
-                        k,
-                        v.dot(tn) * dt,
-                        mu,
-                        fn,
-                    )
+                    ft = _friction(friction, state, p, KIND_PROBE, k, v.dot(tn) * dt, mu, fn)
                     f = fn * nrm + ft * tn
                     _apply(work.node_r, n, f, n_finger, ctl.diag)
                     ctl.diag[D_PROBE_FY] += f[1]
                     _record(ctl.diag, -g, en, fn, n, KIND_PROBE)
                     work.node_contact_k[n] += k * k_tangent * _row_factor(nrm) * (1.0 + sigma_n)
-            _keep_friction(friction, state.slave_friction, p, KIND_PROBE, ft)
+            _keep_friction(friction, state, p, KIND_PROBE, ft)
 
         # the skin and the membrane candidate in a loop, not unrolled: one copy in Taichi's IR
         # (its optimisation passes grow faster than the code: kernel compile time)
@@ -470,8 +443,8 @@ def contact_forces(
             if q >= 0 and (flags & flag) != 0:
                 a = model.surf_seg_nodes[q, 0]
                 b = model.surf_seg_nodes[q, 1]
-                xa = _x(model.node_X, state.node_u, a)
-                xb = _x(model.node_X, state.node_u, b)
+                xa = node_x(model, state, a)
+                xb = node_x(model, state, b)
                 xi, c = _closest_on_segment(x, xa, xb)
                 w = xi  # share of the force on b
                 nrm = (
@@ -488,18 +461,7 @@ def contact_forces(
                 if g < 0.0 and g > -depth_max:
                     fn, en = _normal_force(k, -g, delta)
                     vrel = v - ((1.0 - xi) * state.node_v[a] + xi * state.node_v[b])
-                    ft = _friction(
-                        friction,
-                        state.slave_slip,
-                        state.slave_friction,
-                        state.slave_friction_start,
-                        p,
-                        kind,
-                        k,
-                        vrel.dot(tn) * dt,
-                        mu,
-                        fn,
-                    )
+                    ft = _friction(friction, state, p, kind, k, vrel.dot(tn) * dt, mu, fn)
                     f = fn * nrm + ft * tn
                     _apply(work.node_r, n, f, n_finger, ctl.diag)
                     _apply(work.node_r, a, -(1.0 - w) * f, n_finger, ctl.diag)
@@ -514,4 +476,4 @@ def contact_forces(
                     work.node_contact_k[n] += kr
                     work.node_contact_k[a] += ti.abs(1.0 - w) * kr
                     work.node_contact_k[b] += ti.abs(w) * kr
-            _keep_friction(friction, state.slave_friction, p, kind, ft)
+            _keep_friction(friction, state, p, kind, ft)

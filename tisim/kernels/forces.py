@@ -25,23 +25,11 @@ from .membrane import bending_forces, cell_areas, gas_pressures, membrane_forces
 from .parallel import barrier, span
 from .params import (
     F_BETA,
-    F_CONTACT_SMOOTH,
-    F_DEPTH_MAX,
-    F_DT,
     F_GAMMA,
-    F_MU,
-    F_PENALTY,
-    F_PROBE_R,
-    F_PROBE_X,
-    F_PROBE_Y,
     F_P_AT,
     F_SEARCH_R,
     I_CELLS,
-    I_FINGER_NODES,
     I_HINGES,
-    I_MODES,
-    I_PROBE,
-    I_SEGMENT_NORMALS,
     I_SEGS,
     I_SELF_EXCLUDE,
     I_SKIN_SEGS,
@@ -155,24 +143,6 @@ def forces(
     barrier(n_thread, iparams, ctl.diag)
     if t == 0:
         contact_forces(
-            iparams[I_SLAVES],
-            model,
-            state,
-            work,
-            ctl,
-            fparams[F_PENALTY],
-            fparams[F_MU],
-            fparams[F_DT],
-            plate_y,
-            ti.Vector([fparams[F_PROBE_X], fparams[F_PROBE_Y]]),
-            fparams[F_PROBE_R],
-            iparams[I_PROBE],
-            fparams[F_DEPTH_MAX],
-            fparams[F_CONTACT_SMOOTH],
-            iparams[I_SEGMENT_NORMALS],
-            iparams[I_FINGER_NODES],
-            iparams[I_MODES],
-            ti.static(V.has(variant, V.FRICTION)),
-            ti.static(V.has(variant, V.PROBE)),
+            plate_y, model, state, work, ctl, ti.static(V.has(variant, V.FRICTION)), ti.static(V.has(variant, V.PROBE))
         )
     barrier(n_thread, iparams, ctl.diag)

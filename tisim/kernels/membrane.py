@@ -17,12 +17,7 @@ import taichi as ti
 
 from ..enums import MIRROR_FIRST, MIRROR_LAST
 from .diag import D_BAD_CELL, D_GAS_E, D_REF2, D_SE
-
-
-@ti.func
-def node_x(node_X: ti.template(), node_u: ti.template(), i):
-    """Current position in f64 (node_u is f64); differences of these are rounded afterwards."""
-    return ti.cast(node_X[i], ti.f64) + node_u[i]
+from .nodes import node_x
 
 
 @ti.func
@@ -37,8 +32,8 @@ def cell_areas(
         o = ti.cast(model.cell_origin[c], ti.f64)
         s2 = ti.cast(0.0, ti.f64)
         for s in range(model.cell_seg_range[c, 0], model.cell_seg_range[c, 1]):
-            xi = node_x(model.node_X, state.node_u, model.seg_nodes[s, 0]) - o
-            xj = node_x(model.node_X, state.node_u, model.seg_nodes[s, 1]) - o
+            xi = node_x(model, state, model.seg_nodes[s, 0]) - o
+            xj = node_x(model, state, model.seg_nodes[s, 1]) - o
             s2 += xi[0] * xj[1] - xj[0] * xi[1]
         work.cell_area[c] = 0.5 * s2
         if s2 <= 0.0:
@@ -81,12 +76,12 @@ def gas_pressures(
 
 
 @ti.func
-def _segment_stretch(node_X: ti.template(), node_u: ti.template(), i, j, l0):
+def _segment_stretch(model: ti.template(), state: ti.template(), i, j, l0):
     """Current segment vector, its length and lambda - 1, the last from the exact length change
     (L^2 - L0^2 = 2 d0.du + du.du): the wall is so stiff that rounding L itself to f32 would
     leave ~1e-3 N/m of force noise per node."""
-    d0 = ti.cast(node_X[j] - node_X[i], float)
-    du = ti.cast(node_u[j] - node_u[i], float)
+    d0 = ti.cast(model.node_X[j] - model.node_X[i], float)
+    du = ti.cast(state.node_u[j] - state.node_u[i], float)
     d = d0 + du
     length = d.norm()
     return d, length, (2.0 * d0.dot(du) + du.dot(du)) / ((length + l0) * l0)
@@ -104,7 +99,7 @@ def membrane_forces(
     for s in range(n_seg):
         i = model.seg_nodes[s, 0]
         j = model.seg_nodes[s, 1]
-        d, length, lm1 = _segment_stretch(model.node_X, state.node_u, i, j, model.seg_rest_length[s])
+        d, length, lm1 = _segment_stretch(model, state, i, j, model.seg_rest_length[s])
         l0 = model.seg_rest_length[s]
         kt = model.seg_tension_coeff[s]
         lam = 1.0 + lm1
@@ -136,9 +131,9 @@ def bending_forces(
     node is the mirror image of c across x = 0 (symmetry), with MIRROR_LAST the last
     is the mirror image of a; the ghost's force is mirrored back onto its source."""
     for h in range(n_hinge):
-        xa = node_x(model.node_X, state.node_u, model.hinge_nodes[h, 0])
-        xb = node_x(model.node_X, state.node_u, model.hinge_nodes[h, 1])
-        xc = node_x(model.node_X, state.node_u, model.hinge_nodes[h, 2])
+        xa = node_x(model, state, model.hinge_nodes[h, 0])
+        xb = node_x(model, state, model.hinge_nodes[h, 1])
+        xc = node_x(model, state, model.hinge_nodes[h, 2])
         mir = model.hinge_mirror[h]
         if mir == MIRROR_FIRST:
             xa = _mirror(xc)
@@ -181,7 +176,7 @@ def membrane_stiffness_bound(
     for s in range(n_seg):
         i = model.seg_nodes[s, 0]
         j = model.seg_nodes[s, 1]
-        d, length, lm1 = _segment_stretch(model.node_X, state.node_u, i, j, model.seg_rest_length[s])
+        d, length, lm1 = _segment_stretch(model, state, i, j, model.seg_rest_length[s])
         lam = 1.0 + lm1
         kt = model.seg_tension_coeff[s]
         axial = kt * (1.0 + 3.0 / lam**4) / model.seg_rest_length[s]
