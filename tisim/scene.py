@@ -928,7 +928,7 @@ def _check_vibration(scene: Scene) -> None:
 
 def _bone_clearance(ft: Fingertip, skin: float) -> float:
     """Smallest distance from the bone ellipse to the skin/subcutaneous interface
-    (negative if the bone reaches into or beyond it)."""
+    (negative if the bone reaches into or beyond it), on 720 points of each curve."""
     import numpy as np
 
     a, b = ft.width / 2, ft.height / 2
@@ -937,19 +937,33 @@ def _bone_clearance(ft: Fingertip, skin: float) -> float:
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     interface = np.stack([a * np.cos(t), b * np.sin(t)], 1) - skin * n
     bone = np.stack([ft.bone.width / 2 * np.cos(t), ft.bone.offset_y + ft.bone.height / 2 * np.sin(t)], 1)
-    d = np.min(np.linalg.norm(bone[:, None, :] - interface[None, :, :], axis=2))
+    # all pairwise squared distances as |p|^2 + |q|^2 - 2 p.q: one matrix product, no (720, 720, 2) array
+    d2 = np.sum(bone**2, 1)[:, None] + np.sum(interface**2, 1)[None, :] - 2.0 * bone @ interface.T
+    d = float(np.sqrt(max(d2.min(), 0.0)))
     inside = _points_in_polygon(bone, interface).all()
-    return float(d if inside else -d)
+    return d if inside else -d
 
 
 def _points_in_polygon(pts, poly):
+    """Even-odd rule for each point of `pts` (N, 2) in the closed polygon `poly` (M, 2): only the
+    (point, edge) pairs whose edge straddles the point's y are tested (sorted by y), not all N M."""
     import numpy as np
 
-    x, y = pts[:, 0:1], pts[:, 1:2]
     x0, y0 = poly[:, 0], poly[:, 1]
     x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
-    crosses = ((y0 > y) != (y1 > y)) & (x < (x1 - x0) * (y - y0) / np.where(y1 == y0, 1e-300, y1 - y0) + x0)
-    return crosses.sum(axis=1) % 2 == 1
+    order = np.argsort(pts[:, 1], kind="stable")
+    ys = pts[order, 1]
+    # an edge straddles y when exactly one end lies above it: min(y0, y1) <= y < max(y0, y1)
+    lo = np.searchsorted(ys, np.minimum(y0, y1), "left")
+    hi = np.searchsorted(ys, np.maximum(y0, y1), "left")
+    count = hi - lo
+    edge = np.repeat(np.arange(len(poly)), count)
+    start = np.repeat(lo - np.cumsum(count) + count, count)
+    point = order[start + np.arange(count.sum())]
+    x, y = pts[point, 0], pts[point, 1]
+    dy = y1[edge] - y0[edge]
+    crosses = x < (x1[edge] - x0[edge]) * (y - y0[edge]) / dy + x0[edge]
+    return np.bincount(point[crosses], minlength=len(pts)) % 2 == 1
 
 
 def scene_to_dict(scene: Scene) -> dict:
