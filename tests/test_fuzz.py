@@ -32,6 +32,7 @@ from tisim.cli import main
 from tisim.model import build_model
 from tisim.scene import SceneError, load_scene
 
+SAFE_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # LibYAML's emitter where PyYAML has it
 SHIPPED = {p.name: yaml.safe_load(p.read_text()) for p in sorted(SCENES.glob("*.yaml"))}
 FUZZ_EXAMPLES = int(os.environ.get("TISIM_FUZZ_EXAMPLES", "600"))  # more for a local hunt
 PER_CASE_S = 10.0
@@ -106,7 +107,7 @@ def mutated_scene(draw) -> tuple[str, bytes]:
             old[draw(st.sampled_from(["colour", "thickness", "bubbles", "material", "x"]))] = copy.deepcopy(draw(JUNK))
         what.append(f"{kind} {'.'.join(map(str, path))}")
     try:
-        text = yaml.safe_dump(doc, allow_unicode=True).encode()
+        text = yaml.dump(doc, Dumper=SAFE_DUMPER, allow_unicode=True).encode()
     except (yaml.YAMLError, OverflowError, ValueError):
         text = b"{}"
     corrupt = draw(st.sampled_from(["none"] * 6 + ["truncate", "bytes", "tabs"]))
@@ -283,7 +284,7 @@ def test_fuzzed_geometry_is_valid_and_meshes_or_exits_2_with_one_line(tmp_path):
         kind, doc = case
         k = sum(tally.values())
         path = tmp_path / f"geo{k}.yaml"
-        path.write_text(yaml.safe_dump(doc))
+        path.write_text(yaml.dump(doc, Dumper=SAFE_DUMPER))
         rc, stdout, stderr = _cli("validate", str(path))
         assert rc in (0, 2), f"{kind} {doc}: validate exit {rc}: {stdout}{stderr}"
         if kind == "polyline":

@@ -10,6 +10,7 @@ are written and marked `converged: false`), 130 interrupted by SIGINT/SIGTERM
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import signal
 import sys
@@ -39,6 +40,7 @@ no convergence, 130 interrupted (SIGINT/SIGTERM; partial output marked incomplet
 VERBOSE_HELP = "log the convergence history of every increment to stderr (this process's runs)"
 
 
+@functools.lru_cache(maxsize=1)  # built once per process: parse_args leaves it unchanged
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="tisim",

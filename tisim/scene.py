@@ -390,8 +390,9 @@ _LIST_ITEM_TYPES = {(Scene, "bubbles"): Bubble, (Damping, "prony"): PronyTerm, (
 # ----------------------------------------------------------------------------- YAML
 
 
-class _Loader(yaml.SafeLoader):
-    """Safe loader that also reads 1e-3 and 2e6 as floats (YAML 1.2 style)."""
+class _Loader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+    """Safe loader that also reads 1e-3 and 2e6 as floats (YAML 1.2 style); LibYAML's parser
+    where PyYAML has it (its wheels do: ~10x faster than the pure-Python one)."""
 
 
 _Loader.add_implicit_resolver(
