@@ -113,6 +113,9 @@ def test_calibration_recovers_two_known_parameters(truth, tmp_path):
     assert len(rows) == 61 and rows[0].startswith("study,trial,state,height,wall,F0,F3,F3_half,area3,ratio,objective")
     for f in ("calibrate.png", "pareto.png", "best/probe.yaml"):
         assert (tmp_path / "out" / f).is_file(), f
+    # the trials' runs: their data, no figure each
+    runs = list((tmp_path / "out" / "trials").glob("*/runs/*"))
+    assert runs and all((r / "history.csv").is_file() and not list(r.glob("*.png")) for r in runs)
     # the best point as a scene file: loads, carries the values, marks them calibrated
     text = (tmp_path / "out" / "best" / "probe.yaml").read_text()
     s = load_scene(tmp_path / "out" / "best" / "probe.yaml")

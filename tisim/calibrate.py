@@ -168,7 +168,10 @@ def _scene_quantities(spec: Spec, sname: str, qs: list, overrides: tuple, outdir
             need[key] = q.pressure
     done = {}
     if need:
-        cases = [Case(f"{sname}_p={p:.6g}", scene, ((spec.pressure_key, repr(p)),), overrides) for p in need.values()]
+        cases = [
+            Case(f"{sname}_p={p:.6g}", scene, ((spec.pressure_key, repr(p)),), overrides, figures=False)
+            for p in need.values()
+        ]
         for key, r in zip(need, run_cases(cases, outdir / "runs", workers=pool, scheduler=scheduler, force=force)):
             done[key] = r
         runs += len(cases)
@@ -230,7 +233,7 @@ def _extend(spec, sname, q, r, overrides, outdir, pool, scheduler, force):
     n = int(math.ceil(reach / inc - 1e-9))
     over = overrides + (f"loading.max_displacement={n * inc!r}", f"loading.increments={n}")
     case = Case(f"{sname}_p={q.pressure:.6g}_to_{n * inc * 1e3:.3g}mm", str(spec.scenes[sname]),
-                ((spec.pressure_key, repr(q.pressure)),), over)  # fmt: skip
+                ((spec.pressure_key, repr(q.pressure)),), over, figures=False)  # fmt: skip
     return run_cases([case], outdir / "runs", workers=pool, scheduler=scheduler, force=force)[0]
 
 

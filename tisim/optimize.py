@@ -258,6 +258,7 @@ def _evaluate(res, xs, scene, overrides, outdir, jobs, rnd, progress, force=Fals
             scene,
             ((res.param, repr(round(x, 12))),),
             tuple(overrides),
+            figures=False,  # optimize.png draws the searched curve
         )
         for i, x in enumerate(xs)
     ]

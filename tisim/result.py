@@ -105,15 +105,15 @@ class Result(CurveAccess):
             u_touch=self.u_touch,
         )
 
-    def write(self, outdir, plots=None) -> Path:
+    def write(self, outdir, plots=None, figures: bool = True) -> Path:
         """Write history.csv, fields.npz, paraview/ (fields.pvd + one .vtu per increment),
-        summary.json (its presence marks a complete output) and the force-displacement
-        PNG into `outdir`. With `plots` (a `plot_process.PlotProcess`) the PNG is drawn by that
-        helper, alongside the other files; it is written when the helper is closed."""
+        summary.json (its presence marks a complete output) and, with `figures`, the
+        force-displacement PNG into `outdir`. With `plots` (a `plot_process.PlotProcess`) the PNG
+        is drawn by that helper, alongside the other files; it is written when the helper is closed."""
         out = Path(outdir)
         out.mkdir(parents=True, exist_ok=True)
         (out / "summary.json").unlink(missing_ok=True)  # a stale summary would mark a half-rewritten folder complete
-        if len(self.displacement):
+        if figures and len(self.displacement):
             args = ([_curve(self)], out / "force_displacement.png", self.scene.name)
             if plots is None:
                 draw_curves(*args)

@@ -34,10 +34,11 @@ class RunOutcome:
     _writer: Callable = field(repr=False)
     result: object = field(default=None, repr=False)  # the kind's own result (quasistatic.Result, ...)
 
-    def write(self, outdir, plots=None) -> Path:
+    def write(self, outdir, plots=None, figures: bool = True) -> Path:
         """Write the run's folder (summary.json last); `plots`: a `plot_process.PlotProcess` to draw
-        a figure in, where the kind has one."""
-        return self._writer(Path(outdir), plots)
+        a figure in, where the kind has one; `figures=False`: the data files only (a search's or a
+        calibration's trial runs: the figure costs more than the run of a small scene)."""
+        return self._writer(Path(outdir), plots, figures)
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,7 @@ def _quasistatic(scene: Scene, outdir, say, tick) -> RunOutcome:
         not s["complete"],
         result.failure or "",
         console,
-        lambda out, plots: result.write(out, plots),
+        lambda out, plots, figures: result.write(out, plots, figures),
         result,
     )
 
@@ -103,7 +104,7 @@ def _vibration(scene: Scene, outdir, say, tick) -> RunOutcome:
         failure = str(exc)
         record = {}
 
-        def write_failed(out, plots):
+        def write_failed(out, plots, figures):
             record.update(write_failed_summary(scene, out, failure))
             return out
 
@@ -125,7 +126,7 @@ def _vibration(scene: Scene, outdir, say, tick) -> RunOutcome:
         res.interrupted,
         res.failure or (res.bare.failure if res.bare is not None else ""),
         console,
-        lambda out, plots: write(res, out),
+        lambda out, plots, figures: write(res, out, figures),
         res,
     )
 

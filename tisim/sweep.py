@@ -67,6 +67,7 @@ class Case:
     scene: SceneSource
     params: tuple  # ((dotted key, value text), ...)
     overrides: tuple = ()  # further `key=value` strings applied before the params
+    figures: bool = True  # draw the run's figure; a search's or calibration's trial runs write data only
 
     @property
     def assignments(self) -> list[str]:
@@ -231,14 +232,17 @@ def run_cases(
     if scheduler:
         # the cluster's workers need not share this disk: each case goes as data (the validated
         # scene and the files it reads) and comes back as data, written here
-        payloads = {i: case_payload(plans[i][2]) for i in todo}
+        payloads = {i: case_payload(plans[i][2], cases[i].figures) for i in todo}
 
         def written(done, i, summary, history, files):
             finished(done, i, *write_case(outdir / cases[i].name, summary, history, files))
 
         _run_on_cluster(scheduler, payloads, first, written)
         return results
-    args = {i: (_picklable(plans[i][0].scene), plans[i][1], str((outdir / plans[i][0].name).resolve())) for i in todo}
+    args = {
+        i: (_picklable(plans[i][0].scene), plans[i][1], str((outdir / plans[i][0].name).resolve()), cases[i].figures)
+        for i in todo
+    }
     if workers is not None:
         _collect(workers, args, first, finished)
     else:
@@ -395,7 +399,7 @@ def _picklable(scene: SceneSource):
     return str(scene) if isinstance(scene, Path) else scene
 
 
-def case_payload(scene: Scene) -> dict:
+def case_payload(scene: Scene, figures: bool = True) -> dict:
     """A validated case as data for a worker that may not see this disk: the scene and the bytes
     of every file it reads (an own mesh, a measured excitation), keyed by the path the scene names."""
     files = {}
@@ -405,7 +409,7 @@ def case_payload(scene: Scene) -> dict:
     if ex.type == "time_series" and ex.file:
         path = Path(ex.file) if Path(ex.file).is_absolute() else Path(scene.source).parent / ex.file
         files["excitation"] = path.read_bytes()
-    return {"scene": scene, "files": files}
+    return {"scene": scene, "files": files, "figures": figures}
 
 
 def _run_case_remote(payload: dict):
@@ -432,7 +436,7 @@ def _run_case_remote(payload: dict):
             vib = dataclasses.replace(vib, excitation=dataclasses.replace(vib.excitation, file=str(local)))
         out = tmp / "case"
         outcome = run(dataclasses.replace(scene, fingertip=ft, vibration=vib), out)
-        outcome.write(out)
+        outcome.write(out, figures=payload.get("figures", True))
         # the record names the client's files, not the worker's copies (a rerun compares them)
         summary = {**outcome.summary, "scene_parameters": scene_to_dict(scene)}
         write_json(out / "summary.json", summary)
@@ -460,13 +464,13 @@ def write_case(folder: Path, summary: dict, history: dict, files: dict) -> tuple
     return summary, history
 
 
-def _run_case(scene: SceneSource, assignments: list[str], outdir: str):
-    """Worker: run one case of any kind, write its folder, return (summary, history); for a
-    vibration scene the history is the spectrum (spectrum.csv columns)."""
+def _run_case(scene: SceneSource, assignments: list[str], outdir: str, figures: bool = True):
+    """Worker: run one case of any kind, write its folder (its figure with `figures`), return
+    (summary, history); for a vibration scene the history is the spectrum (spectrum.csv columns)."""
     from .runs import run
 
     outcome = run(load_scene(scene, assignments), outdir)
-    outcome.write(outdir)
+    outcome.write(outdir, figures=figures)
     return outcome.summary, outcome.history
 
 

@@ -774,8 +774,8 @@ def write_failed_summary(scene: Scene, outdir, failure: str) -> dict:
     return record
 
 
-def write(res: VibrationResult, outdir) -> Path:
-    """dynamics.csv, spectrum.csv, summary.json (written last) and transmissibility.png."""
+def write(res: VibrationResult, outdir, figures: bool = True) -> Path:
+    """dynamics.csv, spectrum.csv, summary.json (written last) and, with `figures`, transmissibility.png."""
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     (outdir / "summary.json").unlink(missing_ok=True)  # the folder is complete again only when it is rewritten
@@ -783,7 +783,7 @@ def write(res: VibrationResult, outdir) -> Path:
     if history:  # time histories: the explicit path's
         atomic_write_text(outdir / "dynamics.csv", _csv_text(history))
     atomic_write_text(outdir / "spectrum.csv", _csv_text(spectrum_rows(res)))
-    if res.frequencies and len(res.frequencies) > 1:
+    if figures and res.frequencies and len(res.frequencies) > 1:
         curves = [spectrum_curve(r) for r in [res] + ([res.bare] if res.bare else [])]
         plot_spectra(curves, outdir / "transmissibility.png", _rigid(res), res.scene.name)
     for r in res.frequencies:
@@ -792,7 +792,7 @@ def write(res: VibrationResult, outdir) -> Path:
         atomic_write_text(outdir / "modes.csv", _csv_text(mode_rows(res)))
         _write_mode_shapes(res, outdir / "paraview" / "modes")
     if res.bare is not None:
-        write(res.bare, outdir / "bare")
+        write(res.bare, outdir / "bare", figures)
     write_json(outdir / "summary.json", summary(res))
     return outdir
 
