@@ -11,6 +11,9 @@ from tisim.sweep import sweep
 
 from conftest import SCENES
 
+# under pytest-xdist all of the module on one worker: one Dask cluster shared by its tests
+pytestmark = pytest.mark.xdist_group("cluster")
+
 COARSE = ("mesh.element_size=1.0e-3", "loading.max_displacement=1.0e-3", "loading.increments=2")
 PARAMS = [("gas.initial_pressure_ratio", ["0", "0.3", "0.7"]), ("bubbles.0.membrane.thickness", ["0.2e-3", "0.3e-3"])]
 
@@ -23,20 +26,27 @@ def _table(path):
     return rows
 
 
-def test_six_case_sweep_on_a_local_dask_cluster_matches_the_local_sweep(tmp_path):
+@pytest.fixture(scope="module")
+def cluster():
+    """One LocalCluster (2 worker processes, 1 thread each) for the module's tests: its workers
+    start Taichi and load the kernels once."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
+        yield c
+
+
+def test_six_case_sweep_on_a_local_dask_cluster_matches_the_local_sweep(tmp_path, cluster):
     """6 cases through a LocalCluster (2 worker processes, 1 thread each) against the local
     process pool: sweep.csv identical except the wall times (both run solver.threads = 1,
     which is deterministic)."""
-    distributed = pytest.importorskip("distributed")
     local = sweep(SCENES / "single_bubble.yaml", PARAMS, tmp_path / "local", jobs=2, overrides=COARSE)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        remote = sweep(
-            SCENES / "single_bubble.yaml",
-            PARAMS,
-            tmp_path / "dask",
-            overrides=COARSE,
-            scheduler=cluster.scheduler_address,
-        )
+    remote = sweep(
+        SCENES / "single_bubble.yaml",
+        PARAMS,
+        tmp_path / "dask",
+        overrides=COARSE,
+        scheduler=cluster.scheduler_address,
+    )
     assert len(remote.cases) == 6 and all(c.converged for c in remote.cases)
     assert _table(tmp_path / "dask" / "sweep.csv") == _table(tmp_path / "local" / "sweep.csv")
     assert [c.summary["force_at_max_displacement_N_per_m"] for c in remote.cases] == [
@@ -52,7 +62,7 @@ def test_unreachable_scheduler_is_a_clear_input_error(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("scene", ["single_bubble.yaml", "own_mesh.yaml"])
-def test_workers_that_do_not_share_the_clients_disk_or_folder(tmp_path, monkeypatch, scene):
+def test_workers_that_do_not_share_the_clients_disk_or_folder(tmp_path, monkeypatch, scene, cluster):
     """The client in one folder with a relative scene path and a relative output folder, the
     workers in another working directory: the scene goes to the workers as data, the case
     folders come back and are written by the client; the workers' folder stays empty. An own
@@ -61,17 +71,23 @@ def test_workers_that_do_not_share_the_clients_disk_or_folder(tmp_path, monkeypa
     import os
     import shutil
 
-    distributed = pytest.importorskip("distributed")
+    import distributed
+
     client_dir, worker_dir = tmp_path / "client", tmp_path / "worker"
     client_dir.mkdir()
     worker_dir.mkdir()
     shutil.copy(SCENES / scene, client_dir / "cell.yaml")
     shutil.copytree(SCENES / "meshes", client_dir / "meshes")
     monkeypatch.chdir(client_dir)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        with distributed.Client(cluster.scheduler_address) as c:
-            c.run(os.chdir, str(worker_dir))
+    with distributed.Client(cluster.scheduler_address) as c:
+        home = c.run(os.getcwd)
+        c.run(os.chdir, str(worker_dir))
+    try:
         res = sweep("cell.yaml", PARAMS[:1], "out", overrides=COARSE, scheduler=cluster.scheduler_address)
+    finally:
+        with distributed.Client(cluster.scheduler_address) as c:
+            for address, folder in home.items():
+                c.run(os.chdir, folder, workers=[address])
     assert len(res.cases) == 3 and all(case.converged for case in res.cases)
     for case in res.cases:
         folder = client_dir / "out" / case.case.name

@@ -175,17 +175,26 @@ def test_gas_spring_pillow_under_a_flat_indenter(tmp_path):
     assert abs(k / k_pillow - 1) < 0.02, f"dynamic stiffness {k:.5g} N/m^2 vs pillow {k_pillow:.5g} N/m^2"
 
 
-def test_steady_state_amplitude_converges_with_time_step_and_transient(preload_dir):
+SINE_200 = ["vibration.excitation.frequency=200", "vibration.excitation.fit_cycles=3"]
+
+
+@pytest.fixture(scope="module")
+def sine_200(preload_dir):
+    """|T| at 200 Hz of the coarse scene (the scene's settle_time 0.12 s, 3 fit cycles): the
+    reference of the convergence and the time-series tests."""
+    return abs(simulate_vibration(scene(*SINE_200), preload_dir, _quiet).frequencies[0].transmissibility)
+
+
+def test_steady_state_amplitude_converges_with_time_step_and_transient(preload_dir, sine_200):
     """|T| at 200 Hz (damped, default Prony terms, the scene's settle_time 0.12 s): halving dt
     (time_step_safety 0.8 -> 0.4) changes it by less than 1 %; discarding the transient twice as
     long (0.24 s) changes it by less than 1 % (measured 0.8 %; 0.06 s was 8.6 % off)."""
-    base = ["vibration.excitation.frequency=200", "vibration.excitation.fit_cycles=3"]
 
     def tr(*extra):
-        res = simulate_vibration(scene(*base, *extra), preload_dir, _quiet)
+        res = simulate_vibration(scene(*SINE_200, *extra), preload_dir, _quiet)
         return abs(res.frequencies[0].transmissibility)
 
-    t1 = tr()
+    t1 = sine_200
     t_half = tr("vibration.time_step_safety=0.4")
     t_long = tr("vibration.excitation.settle_time=0.24")
     assert abs(t_half / t1 - 1) < 0.01, (t1, t_half)
@@ -245,7 +254,7 @@ def test_series_displacement_integrates_twice_from_rest():
     assert np.max(np.abs(x - exact)) < 1e-4 * np.max(np.abs(exact))
 
 
-def test_time_series_excitation_matches_the_stepped_sine(tmp_path, preload_dir):
+def test_time_series_excitation_matches_the_stepped_sine(tmp_path, preload_dir, sine_200):
     """A recorded acceleration (CSV: a 200 Hz sine with a 2-cycle raised-cosine ramp, 0.15 s)
     drives the plate; the 200 Hz third-octave band ratio of bone to plate acceleration over
     the record agrees with the stepped-sine |T| at 200 Hz within 15 % (the record includes
@@ -261,11 +270,7 @@ def test_time_series_excitation_matches_the_stepped_sine(tmp_path, preload_dir):
     )
     bands = list(series.series["bands_Hz"])
     ratio = series.series["band_transmissibility"][bands.index(200.0)]
-    sine = simulate_vibration(
-        scene("vibration.excitation.frequency=200", "vibration.excitation.fit_cycles=3"), preload_dir, _quiet
-    )
-    t_sine = abs(sine.frequencies[0].transmissibility)
-    assert abs(ratio / t_sine - 1) < 0.15, (ratio, t_sine)
+    assert abs(ratio / sine_200 - 1) < 0.15, (ratio, sine_200)
     write(series, tmp_path / "out")
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["series_bands_Hz"]
 
@@ -287,16 +292,18 @@ def test_mass_scaling_reaches_the_requested_step_and_reports_the_added_mass(prel
     assert 2.0 / omega >= target / scaled.vib.time_step_safety * (1 - 1e-9)
 
 
-def test_compare_bare_gives_the_glove_effect(preload_dir, tmp_path):
+def test_compare_bare_gives_the_glove_effect(preload_dir):
     """compare_bare: the same run without bubbles; spectrum rows carry the bare finger's
     transmissibility and the glove ratio, band values the glove TR."""
     s = scene(
         "vibration.excitation.type=stepped_sine",
-        "vibration.excitation.frequencies=[200,400]",
+        "vibration.excitation.frequencies=[400,800]",
         "vibration.excitation.settle_time=0.01",
+        "vibration.excitation.fit_cycles=2",
+        "vibration.excitation.settle_tolerance=1e9",  # the glove bookkeeping, not the transient, is tested
         "vibration.compare_bare=true",
     )
-    res = simulate_vibration(s, tmp_path, _quiet)
+    res = simulate_vibration(s, preload_dir, _quiet)  # the module's preload; the bare one in preload_dir/bare
     assert res.bare is not None and not res.bare.scene.bubbles
     from tisim.vibration import band_values, spectrum_rows
 
