@@ -44,6 +44,7 @@ def init_taichi(arch: str = "cpu", precision: str = "f64", threads: int = 2, opt
     key = (arch, precision, threads, optimize)
     _build_single_comparisons_directly()
     _short_source_positions()
+    _source_read_once()
     if _current != key:
         _release_taichi_arrays()
         ti.init(
@@ -138,3 +139,54 @@ def _short_source_positions() -> None:
 
     get_pos_info.tisim_short = True
     context.get_pos_info = get_pos_info
+
+
+def _source_read_once() -> None:
+    """Taichi 1.7.4's frontend reads a function's source again at every call site it inlines
+    (inspect's tokenizer, then textwrap on every line): the step kernel inlines ~300 calls, ~0.4 s
+    of every process's first launch, warm offline cache or not. This reads each function's
+    source once per process and parses a fresh tree from it at every call site, as Taichi does
+    (the transform annotates the tree's nodes). Only for the pinned Taichi version, whose
+    `_get_tree_and_ctx` this mirrors; applied once, by init_taichi."""
+    import ast as _ast
+    import textwrap
+
+    from taichi.lang import kernel_impl as ki
+
+    if ti.__version__ != (1, 7, 4) or getattr(ki._get_tree_and_ctx, "tisim_cached", False):
+        return
+    sources: dict = {}
+
+    def get_tree_and_ctx(
+        self, excluded_parameters=(), is_kernel=True, arg_features=None, args=None, ast_builder=None,
+        is_real_function=False,
+    ):  # fmt: skip
+        cached = sources.get(self.func)
+        if cached is None:
+            file = ki.getsourcefile(self.func)
+            src, start_lineno = ki.getsourcelines(self.func)
+            src = [textwrap.fill(line, tabsize=4, width=9999) for line in src]
+            cached = sources[self.func] = (file, src, start_lineno, textwrap.dedent("\n".join(src)))
+        file, src, start_lineno, text = cached
+        tree = _ast.parse(text)
+        tree.body[0].decorator_list = []
+        global_vars = ki._get_global_vars(self.func)
+        if is_kernel or is_real_function:
+            for i in self.template_slot_locations:  # template parameters into the globals
+                global_vars[self.arguments[i].name] = args[i]
+        return tree, ki.ASTTransformerContext(
+            excluded_parameters=excluded_parameters,
+            is_kernel=is_kernel,
+            func=self,
+            arg_features=arg_features,
+            global_vars=global_vars,
+            argument_data=args,
+            src=list(src),
+            start_lineno=start_lineno,
+            file=file,
+            ast_builder=ast_builder,
+            is_real_function=is_real_function,
+        )
+
+    get_tree_and_ctx.tisim_cached = True
+    ki._get_tree_and_ctx = get_tree_and_ctx
