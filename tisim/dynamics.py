@@ -129,8 +129,10 @@ def _mass_for_step(k: float, dt: float, beta: float) -> float:
 class DynamicStepper:
     """Drives `kernels.entry.advance` in real time from the current (preloaded) state.
 
-    `run(table, n_sub)` advances len(table) - 1 steps, the plate at table[k] at step k,
-    taking a sample of the state every n_sub steps."""
+    `advance(table, every)` advances len(table) - 1 steps, the plate at table[k] at step k,
+    the kernel writing a sample row every `every` steps (`samples` reads them back)."""
+
+    SAMPLE_ROWS = 256  # sample rows one launch may write (diag is allocated for them)
 
     def __init__(self, dev: DeviceArrays, model: Model, vib, dt: float, mass: np.ndarray):
         self.dev, self.model, self.vib, self.dt = dev, model, vib, dt
@@ -142,7 +144,8 @@ class DynamicStepper:
         dev.put("node_inv_mass", free / mass[:, None])
         dev.put("node_v", np.zeros((model.n_nodes, 2)))
         dev.put("node_r_prev", np.zeros((model.n_nodes, 2)))
-        dev.put("diag", np.zeros(D.DIAG_SIZE))
+        self.sample_width = D.sample_width(model.n_cells, model.n_elems)
+        dev.put("diag", np.zeros(D.SAMPLE_START + self.SAMPLE_ROWS * self.sample_width))
         dev.set_params(
             DT=dt,
             DAMPING=P.DAMP_FIXED,
@@ -173,13 +176,16 @@ class DynamicStepper:
         """Upload the plate displacement table (m, one entry per step) that the kernels read as `plate_motion`."""
         self.dev.put("plate_motion", np.asarray(table, float))
 
-    def advance(self, table: np.ndarray) -> np.ndarray:
+    def advance(self, table: np.ndarray, every: int = 0) -> np.ndarray:
         """len(table) - 1 steps from the current step; table[k] is the plate displacement at
-        the k-th of them (and table[-1] after the last). Returns diag."""
+        the k-th of them (and table[-1] after the last); with `every` > 0 a sample row after
+        every `every`-th step (at most SAMPLE_ROWS of them, `samples`). Returns diag."""
         dev = self.dev
         n = len(table) - 1
+        if every and n // every > self.SAMPLE_ROWS:
+            raise ValueError(f"DynamicStepper.advance: {n // every} samples, at most {self.SAMPLE_ROWS} per launch")
         self.put_table(table)
-        dev.set_params(TABLE_START=self.steps)
+        dev.set_params(TABLE_START=self.steps, SAMPLE_EVERY=every)
         L.launch_advance(dev, n, self.viscous)
         self.steps += n
         diag = dev.get("diag")
@@ -197,6 +203,13 @@ class DynamicStepper:
                 f"vibration.excitation.amplitude or a larger preload"
             )
         return diag
+
+    def samples(self, diag: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The first `count` sample rows of a launch's diag: (diag heads (count, DIAG_HEAD), gas
+        pressures (count, C) Pa, area ratios (count, E))."""
+        c = self.model.n_cells
+        rows = diag[D.SAMPLE_START : D.SAMPLE_START + count * self.sample_width].reshape(count, self.sample_width)
+        return rows[:, : D.DIAG_HEAD], rows[:, D.DIAG_HEAD : D.DIAG_HEAD + c], rows[:, D.DIAG_HEAD + c :]
 
     def energy(self, diag: np.ndarray) -> float:
         """Mechanical energy of the modelled part at the last step (J/m): elastic + gas + contact

@@ -233,7 +233,9 @@ class _Sampler:
         self.frames: list[tuple] = []  # (t, u, v) of the last cycle, for the ParaView series
         self.keep_from = math.inf  # time from which node states are kept
 
-    def take(self, t: float, diag: np.ndarray, plate: float) -> None:
+    def take(self, t: float, diag: np.ndarray, plate: float, pressure=None, elem_J=None) -> None:
+        """One row at time t from `diag` (or its head), the gas pressures and the area ratios
+        (read from the device where not given: the state after the last launch)."""
         run, m = self.run, self.run.model
         if t >= self.keep_from:
             self.frames.append((t, run.dev.get("node_u"), run.dev.get("node_v")))
@@ -246,11 +248,12 @@ class _Sampler:
         r["contact_force_N_per_m"].append(diag[D.D_FINGER_FY] * f if m.has_solid else held_force(m, diag))
         r["energy_J_per_m"].append(run.stepper.energy(diag) * f)
         if m.n_cells:
-            p = run.dev.get("cell_pressure")
+            p = run.dev.get("cell_pressure") if pressure is None else pressure
             for c in range(m.n_cells):
                 r[f"pressure_Pa_{c}"].append(p[c])
         if run.soft.any():
-            self.strain.append(run.dev.get("elem_J")[: m.n_elems][run.soft] - 1.0)
+            J = run.dev.get("elem_J") if elem_J is None else elem_J
+            self.strain.append(J[: m.n_elems][run.soft] - 1.0)
 
     def arrays(self) -> dict:
         return {k: np.array(v) for k, v in self.rows.items()}
@@ -299,12 +302,31 @@ class Shaker:
         sampler.keep_from = keep_from - 0.25 * n_sub * dt  # round-off in the sample times
         sampler.frames = [f for f in sampler.frames if f[0] >= sampler.keep_from]
         n = len(x_plate) - 1
-        for k0 in range(0, n, n_sub):
-            k1 = min(k0 + n_sub, n)
-            diag = stepper.advance(x_plate[k0 : k1 + 1])
-            if self.scene.contact.friction > 0.0:  # commit the elastic-slip state (a host round trip)
+        friction = self.scene.contact.friction > 0.0
+        k0 = 0
+        while k0 < n:
+            # samples the kernel writes in one launch: up to the first one that needs the host
+            # (its frames kept for ParaView), SAMPLE_ROWS at most; with friction each sample
+            # commits the elastic-slip state on the host, so one sample per launch
+            count = 1
+            if not friction:
+                while (
+                    count < stepper.SAMPLE_ROWS
+                    and k0 + (count + 1) * n_sub <= n
+                    and (k_start + k0 + (count + 1) * n_sub) * dt < sampler.keep_from
+                ):
+                    count += 1
+            k1 = min(k0 + count * n_sub, n)
+            every = n_sub if k1 - k0 == count * n_sub else k1 - k0  # a short last sample: one row
+            diag = stepper.advance(x_plate[k0 : k1 + 1], every)
+            if friction:  # commit the elastic-slip state (a host round trip)
                 self.dev.put("slave_friction_start", self.dev.get("slave_friction"))
-            sampler.take((k_start + k1) * dt, diag, x_plate[k1])
+            heads, pressures, J = stepper.samples(diag, count)
+            for j in range(count - 1):
+                k = k0 + (j + 1) * every
+                sampler.take((k_start + k) * dt, heads[j], x_plate[k], pressures[j], J[j])
+            sampler.take((k_start + k1) * dt, diag, x_plate[k1], pressures[-1], J[-1])
+            k0 = k1
         self.total_steps += n
         return sampler
 

@@ -44,6 +44,18 @@ N_PART = 18
 MAX_THREADS = 16
 DIAG_SIZE = DIAG_HEAD + MAX_THREADS * N_PART
 
+# Samples of a dynamic launch (iparams[I_SAMPLE_EVERY] = n > 0): after every n-th step of the
+# launch, row j = k / n - 1 (k the launch's steps so far) at SAMPLE_START + j * sample_width(C, E):
+# diag[0:DIAG_HEAD] of that step, then cell_pressure (C), then elem_J (E); the host allocates
+# diag with room for the rows it asks for (`dynamics.DynamicStepper`), rows past its end are not written.
+SAMPLE_START = DIAG_SIZE
+
+
+def sample_width(n_cells: int, n_elems: int) -> int:
+    """Entries of one sample row: the diag head, the cells' pressures and the elements' area ratios."""
+    return DIAG_HEAD + n_cells + n_elems
+
+
 PERSISTENT = (D_NONFINITE, D_BAD_CELL, D_STEPS, D_OMEGA2, D_OMEGA2_MIN, D_BONE_V, D_BONE_U, D_THREADS_LOST)
 PER_STEP = [i for i in range(DIAG_SIZE) if i not in PERSISTENT]
 

@@ -55,10 +55,12 @@ N_FPARAMS = 17
     I_THREADS,
     I_BARRIER,
     I_BARRIER_OUT,
-) = range(26)
-N_IPARAMS = 26
+    I_SAMPLE_EVERY,
+) = range(27)
+N_IPARAMS = 27
 # I_THREADS: threads that run the step kernel (1 to diag.MAX_THREADS); I_BARRIER and
-# I_BARRIER_OUT: the threads' arrival counters (`parallel.barrier`), 0 between launches
+# I_BARRIER_OUT: the threads' arrival counters (`parallel.barrier`), 0 between launches;
+# I_SAMPLE_EVERY: dynamics, a sample row every that many steps of a launch (0: none; diag.SAMPLE_START)
 
 # name (without its prefix) -> slot, for setting parameters by name
 FLOAT_SLOTS = {k[2:]: v for k, v in dict(globals()).items() if k.startswith("F_")}

@@ -20,7 +20,27 @@ from . import relaxation, true_dynamics
 from . import variant as V
 from .forces import forces
 from .parallel import THREAD_STRIDE, barrier, combine_partials, leave, span
-from .params import I_MOVE, I_NODES, I_SEARCH_INTERVAL, I_THREADS
+from .params import I_CELLS, I_ELEMS, I_MOVE, I_NODES, I_SAMPLE_EVERY, I_SEARCH_INTERVAL, I_TABLE_START, I_THREADS
+
+
+@ti.func
+def _sample(work: ti.template(), ctl: ti.template()):
+    """Thread 0 after a dynamic step: at every iparams[I_SAMPLE_EVERY]-th step of the launch, the
+    sample row (`diag.SAMPLE_START`): the diag head, the gas pressures and the area ratios. One
+    launch then serves many output samples (a launch costs ~1 ms of Python; measured)."""
+    diag = ti.static(ctl.diag)
+    every = ctl.iparams[I_SAMPLE_EVERY]
+    k = int(diag[D.D_STEPS]) - ctl.iparams[I_TABLE_START]
+    if every > 0 and k % every == 0:
+        n_cells, n_elems = ctl.iparams[I_CELLS], ctl.iparams[I_ELEMS]
+        base = D.SAMPLE_START + (k // every - 1) * (D.DIAG_HEAD + n_cells + n_elems)
+        if base + D.DIAG_HEAD + n_cells + n_elems <= diag.shape[0]:
+            for i in range(D.DIAG_HEAD):
+                diag[base + i] = diag[i]
+            for c in range(n_cells):
+                diag[base + D.DIAG_HEAD + c] = work.cell_pressure[c]
+            for e in range(n_elems):
+                diag[base + D.DIAG_HEAD + n_cells + e] = work.elem_J[e]
 
 
 @ti.func
@@ -52,6 +72,8 @@ def _step(
         combine_partials(n_thread, diag)
         if move:
             diag[D.D_STEPS] += 1.0
+            if ti.static(V.has(variant, V.DYNAMIC)):
+                _sample(work, ctl)
     barrier(n_thread, ctl.iparams, diag)
 
 
