@@ -194,3 +194,81 @@ def test_bending_energy_of_an_oval_mode_matches_the_ring_closed_form(half):
         energies.append(hs.residual(u)[1][D.D_SE])
     exact = 9 * np.pi * d_wall * eps**2 / (2 * r0) * (0.5 if half else 1.0)
     assert energies[0] - energies[1] == pytest.approx(exact, rel=0.005)
+
+
+def ring_modes(h: float):
+    """The inflated free ring (R0 5 mm, wall 0.3 mm, gas charged to 1.6 p_at in the undeformed
+    area): relaxed, its tangent by central differences of the force evaluation (column by
+    column, as the harmonic path's colouring would give), the lumped masses; returns (omega^2
+    sorted, shapes, relaxed positions, stretch, overpressure)."""
+    import scipy.linalg as sla
+
+    from tisim.dynamics import lumped_masses
+
+    r0 = 5e-3
+    centre = np.array([0.0, 20e-3])
+    b = bubble(shape="circle", radius=r0, center=list(centre), membrane={"bending": False})
+    model = loose_model([b], h)
+    hs = Harness(model, scene=tight(h))
+    hs.residual(np.zeros((model.n_nodes, 2)))
+    set_gas(hs, GAS_ISENTROPIC, p_ref=1.6 * P_AT, a_ref=hs.dev.get("cell_area")[0])
+    stats, u = hs.solve(np.zeros((model.n_nodes, 2)))
+    assert stats.converged
+    n2, eps = 2 * model.n_nodes, 1e-9
+    K = np.zeros((n2, n2))
+    for j in range(n2):
+        du = np.zeros(n2)
+        du[j] = eps
+        rp, _ = hs.residual(u + du.reshape(-1, 2))
+        rm, _ = hs.residual(u - du.reshape(-1, 2))
+        K[:, j] = -(rp - rm).ravel() / (2 * eps)
+    assert np.abs(K - K.T).max() < 1e-6 * np.abs(K).max()  # conservative: gas and wall have a potential
+    mass = np.repeat(lumped_masses(model), 2)
+    w2, shapes = sla.eigh(0.5 * (K + K.T), np.diag(mass))
+    x = model.node_X + u - centre
+    lam = np.linalg.norm(x, axis=1).mean() / r0
+    hs.residual(u)
+    return w2, shapes, x, lam, hs.dev.get("cell_pressure")[0]
+
+
+def test_inflated_free_ring_modes_match_their_closed_form():
+    """Small vibrations of a gas-filled membrane ring (plane strain, no bending) about its
+    inflated state, R = lambda R0, tension T = k_T (lambda - lambda^-3) = p R, T' = dT/dlambda,
+    mass per unit angle m = rho t0 R0. With w = a cos n theta, v = b sin n theta the second
+    variation of the wall's and the gas's energy is (pi / 2) [(T / R)(n^2 - 1) a^2 + (T' / R0)
+    (a + n b)^2] for n >= 1, and 2 pi [2 gamma p_abs - p + T' / R0] a^2 / 2 for the breathing
+    mode n = 0 (the only one that changes the area); so
+        n = 0:  omega^2 = (2 gamma p_abs - p + T' / R0) / m,
+        n >= 2: m omega^2 = [alpha + (1 + n^2) beta -+ sqrt((alpha + (1 + n^2) beta)^2 - 4 n^2 alpha beta)] / 2,
+    alpha = T (n^2 - 1) / R, beta = T' / R0 (n = 1: 0 and a rigid translation). Checked: three
+    rigid-body modes at zero, the lower roots of n = 2 and 3 (each a pair) and the breathing
+    mode within 0.5 % on the 0.5 mm mesh (63 segments), the error falling about fourfold when
+    the element size halves (polygon and lumped mass, O(h^2))."""
+    r0, t0, rho, gamma = 5e-3, T0, 1200.0, 1.4
+    m = rho * t0 * r0
+    errors = []
+    for h in (1.0e-3, 0.5e-3):
+        w2, shapes, x, lam, p = ring_modes(h)
+        R, T, Tl = lam * r0, K_T * (lam - lam**-3), K_T * (1 + 3 * lam**-4)
+        beta = Tl / r0
+
+        def lower(n, T=T, R=R, beta=beta):
+            a = T * (n * n - 1) / R
+            s = a + (1 + n * n) * beta
+            return (s - np.sqrt(s * s - 4 * n * n * a * beta)) / (2 * m)
+
+        breathing = (2 * gamma * (p + P_AT) - p + beta) / m
+        scale = np.abs(w2).max()
+        assert np.all(np.abs(w2[:3]) < 1e-9 * scale) and w2[3] > 1e-6 * scale  # two translations, one rotation
+        # the breathing mode: the one whose shape is most nearly a uniform radial motion
+        radial = x / np.linalg.norm(x, axis=1, keepdims=True)
+        uniform = np.abs(radial.ravel() @ shapes) / np.linalg.norm(shapes, axis=0) / np.sqrt(len(x))
+        k0 = int(np.argmax(uniform))
+        got = {"n=2": w2[3:5], "n=3": w2[5:7], "n=0": w2[k0 : k0 + 1]}
+        want = {"n=2": lower(2), "n=3": lower(3), "n=0": breathing}
+        err = {k: float(np.max(np.abs(np.sqrt(got[k] / want[k]) - 1))) for k in want}
+        errors.append(err)
+    print(f"free ring, relative frequency errors at h = 1 and 0.5 mm: {errors}")  # shown with pytest -s
+    for k in errors[1]:
+        assert errors[1][k] < 0.005, (k, errors)
+        assert errors[0][k] / errors[1][k] > 3.0, (k, errors)
