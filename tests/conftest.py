@@ -38,6 +38,17 @@ def taichi_cpu():
     init_taichi("cpu", "f64", 2)
 
 
+@pytest.fixture(scope="session")
+def workers():
+    """One pool of two worker processes per test process, shared by the tests that run cases in
+    workers (calibrations, the reproduction): each worker starts Taichi and loads its kernels
+    once instead of once per test (~2 s a worker)."""
+    from tisim.sweep import Workers
+
+    with Workers(2) as pool:
+        yield pool
+
+
 def solid_part(X, quads, materials, layer=None, fixed=None, group=None, surface=None, closed=True):
     n = len(X)
     return SolidPart(

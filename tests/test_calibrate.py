@@ -67,11 +67,11 @@ def write_spec(tmp_path, text: str):
 
 
 @pytest.fixture(scope="module")
-def truth(tmp_path_factory):
+def truth(tmp_path_factory, workers):
     """The quantities at the true parameters: the targets of the recovery test."""
     d = tmp_path_factory.mktemp("truth")
     spec = load_spec(write_spec(d, spec_text()))
-    pr = evaluate_point(spec, TRUE, d / "runs")
+    pr = evaluate_point(spec, TRUE, d / "runs", workers)
     assert pr.ok, pr.failures
     return pr.quantities
 
@@ -97,11 +97,11 @@ def test_point_quantities_match_direct_runs(truth, tmp_path):
     assert math.isclose(truth["area3"], r.summary["cells"][0]["inflated_area_m2"], rel_tol=1e-12)
 
 
-def test_calibration_recovers_two_known_parameters(truth, tmp_path):
+def test_calibration_recovers_two_known_parameters(truth, tmp_path, workers):
     """Targets made by runs at height 3.5 mm and wall thickness 0.3 mm: the search finds them back
     to 4 % of each value (5.6 % of the height range, 13 % of the log thickness range)."""
     spec = write_spec(tmp_path, spec_text(targets_for(truth), trials=60))
-    res = calibrate(spec, tmp_path / "out", jobs=2)
+    res = calibrate(spec, tmp_path / "out", workers=workers)
     b = res.best
     print(f"recovered (trial {b['number']} of 60): {b['values']} against {TRUE}")  # shown with pytest -s
     assert b is not None and b["objective"] < 2.0, b
@@ -142,7 +142,7 @@ def _running_trial(proc, storage: str, folder, timeout: float) -> int:
     raise AssertionError("no trial >= 1 started in time")
 
 
-def test_killed_calibration_resumes_and_ends_where_a_straight_one_does(truth, tmp_path):
+def test_killed_calibration_resumes_and_ends_where_a_straight_one_does(truth, tmp_path, workers):
     """SIGKILL while a trial runs (it stays RUNNING in the storage), rerun: the finished
     trials are reused (no new runs for them), the interrupted trial is evaluated again under
     its own number, and every trial equals that of an uninterrupted calibration. A point
@@ -173,8 +173,7 @@ def test_killed_calibration_resumes_and_ends_where_a_straight_one_does(truth, tm
     resumed = subprocess.run(cmd + [str(killed)], capture_output=True, text=True, timeout=300)
     assert resumed.returncode == 0, resumed.stderr
     assert f"resume: trial {number} was interrupted" in resumed.stdout
-    straight = subprocess.run(cmd + [str(tmp_path / "straight")], capture_output=True, text=True, timeout=300)
-    assert straight.returncode == 0, straight.stderr
+    calibrate(spec, tmp_path / "straight", workers=workers)  # the same calibration, uninterrupted
     a = json.loads((killed / "calibrate.json").read_text())
     b = json.loads((tmp_path / "straight" / "calibrate.json").read_text())
     # the same trials and points; quantities to round-off (a run repeated in a worker that ran
@@ -261,7 +260,7 @@ def test_only_targets_keeps_the_quantities_scenes_and_keys_they_need(tmp_path):
         load_spec(spec, ["ratio"])
 
 
-def test_a_categorical_key_run_per_value_gets_one_study_each(truth, tmp_path):
+def test_a_categorical_key_run_per_value_gets_one_study_each(truth, tmp_path, workers):
     """mode: per_value: one Optuna study per value, each with the spec's trial count; the best
     point is the best over all studies and its folder carries the value."""
     per_value = (
@@ -272,7 +271,7 @@ def test_a_categorical_key_run_per_value_gets_one_study_each(truth, tmp_path):
         "    set: {probe: [bubbles.0.base]}\n"
     )
     spec = write_spec(tmp_path, spec_text(targets_for(truth), trials=3, extra_param=per_value))
-    res = calibrate(spec, tmp_path / "out", jobs=2, confirm=False)
+    res = calibrate(spec, tmp_path / "out", confirm=False, workers=workers)
     studies = sorted({r["study"] for r in res.trials})
     assert studies == ["recovery[base=bonded]", "recovery[base=seams]"]
     assert all(sum(r["study"] == s for r in res.trials) == 3 for s in studies)
@@ -281,12 +280,12 @@ def test_a_categorical_key_run_per_value_gets_one_study_each(truth, tmp_path):
     assert (tmp_path / "out" / "trials" / "base-seams" / "0000").is_dir()
 
 
-def test_calibration_on_a_local_dask_cluster_matches_the_local_pool(truth, tmp_path):
+def test_calibration_on_a_local_dask_cluster_matches_the_local_pool(truth, tmp_path, workers):
     """The trials' runs through a LocalCluster (--scheduler) give the same trials as the local
     worker pool: the same points and quantities (to round-off, as in the resume test)."""
     distributed = pytest.importorskip("distributed")
     spec = write_spec(tmp_path, spec_text(targets_for(truth), trials=3))
-    local = calibrate(spec, tmp_path / "local", jobs=2, confirm=False)
+    local = calibrate(spec, tmp_path / "local", confirm=False, workers=workers)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         remote = calibrate(spec, tmp_path / "dask", scheduler=cluster.scheduler_address, confirm=False)
     assert [r["values"] for r in remote.trials] == [r["values"] for r in local.trials]

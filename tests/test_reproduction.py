@@ -29,10 +29,10 @@ pytestmark = pytest.mark.xdist_group("reproduction")
 
 
 @pytest.fixture(scope="module")
-def both(tmp_path_factory):
+def both(tmp_path_factory, workers):
     """`tisim reproduce --quick`: the literature-default and the study-calibrated scene sets."""
     out = tmp_path_factory.mktemp("reproduce_quick")
-    return out, reproduce_all(out, quick=True, jobs=2, scene_dir=ROOT / "scenes")
+    return out, reproduce_all(out, quick=True, jobs=2, scene_dir=ROOT / "scenes", workers=workers)
 
 
 @pytest.fixture(scope="module")

@@ -320,12 +320,14 @@ def calibrate(
     force: bool = False,
     confirm: bool = True,
     only_targets=None,
+    workers: Workers | None = None,
 ) -> CalibrationResult:
     """Run (or resume) the calibration of `spec_path` into `outdir`; see the module docstring.
     `trials` overrides the spec's trial count (per study). `confirm`: rerun the best point
     with the spec's `confirm_overrides` (if any) and record it. `only_targets`: calibrate
     against these targets only (quantity names; parameters of scenes they do not run are
-    left out)."""
+    left out). `workers`: a `sweep.Workers` pool to run on instead of one of its own (e.g. shared
+    by several calibrations: Taichi starts once per worker)."""
     import warnings
 
     import optuna
@@ -342,7 +344,7 @@ def calibrate(
     out.mkdir(parents=True, exist_ok=True)
     storage = f"sqlite:///{(out / STORAGE).resolve()}"
     digest = spec.digest()
-    with Workers(jobs) as pool:
+    with nullcontext(workers) if workers is not None else Workers(jobs) as pool:
         for sname, fixed in _studies(spec):
             study = optuna.create_study(study_name=sname, storage=storage, direction="minimize", load_if_exists=True)
             held = study.user_attrs.get("spec_digest")

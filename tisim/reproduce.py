@@ -189,17 +189,17 @@ def reproduce(
 @locks_output()
 def reproduce_all(
     outdir, quick: bool = False, jobs: int | None = None, scene_dir=None, progress=None, tick=None, force=False,
-    scene_sets=SCENE_SETS,
+    scene_sets=SCENE_SETS, workers: Workers | None = None,
 ) -> dict:  # fmt: skip
-    """`reproduce` for each scene set into outdir/<name>/ on one worker pool, then the
-    combined `report.md` (claims table with one column per scene set, prediction counts)
-    and `reproduction.json` ({"scene_sets": {name: that set's record}})."""
+    """`reproduce` for each scene set into outdir/<name>/ on one worker pool (its own, or
+    `workers`), then the combined `report.md` (claims table with one column per scene set,
+    prediction counts) and `reproduction.json` ({"scene_sets": {name: that set's record}})."""
     t0 = time.perf_counter()
     out = Path(outdir)
     for c in scene_sets:  # every scene error before anything runs
         find_scene_dir(scene_dir, c.setups())
     found = {}
-    with Workers(jobs) as workers:
+    with nullcontext(workers) if workers is not None else Workers(jobs) as workers:
         for c in scene_sets:
             (progress or (lambda m: None))(f"scene set {c.name} ({c.title}): {', '.join(c.scene_files)}")
             found[c.name] = reproduce(
