@@ -14,10 +14,11 @@ pytestmark = pytest.mark.xdist_group("quasistatic")
 COARSE = ["mesh.element_size=0.8e-3", "loading.increments=5"]
 
 
-def run(name, *overrides):
-    result = tisim.simulate(tisim.load_scene(SCENES / f"{name}.yaml", COARSE + list(overrides)))
+def run(name, *overrides, repeat=1):
+    scene = tisim.load_scene(SCENES / f"{name}.yaml", COARSE + list(overrides))
+    results = [tisim.simulate(scene) for _ in range(repeat)]
     init_taichi("cpu", "f64", 2)  # leave the test suite's default runtime in place
-    return result
+    return results[0] if repeat == 1 else results
 
 
 @pytest.fixture(scope="module")
@@ -87,10 +88,8 @@ def test_runs_are_deterministic_across_repeats_and_threads(single):
     default mesh: forces 2.9e-11 N/m, u 9.9e-14 m apart, the same steps); the test allows 1e-9
     relative. `single` has threads: 2 on a mesh below the `parallel: auto` threshold: one
     kernel thread, as with threads: 1."""
-    one = run("single_bubble", "solver.threads=1")
-    again = run("single_bubble", "solver.threads=1")
-    two = run("single_bubble", "solver.parallel=parallel")
-    two_again = run("single_bubble", "solver.parallel=parallel")
+    one, again = run("single_bubble", "solver.threads=1", repeat=2)  # one re-initialisation for both
+    two, two_again = run("single_bubble", "solver.parallel=parallel", repeat=2)
     assert single.summary["solver"]["kernel_threads"] == one.summary["solver"]["kernel_threads"] == 1
     assert two.summary["solver"]["kernel_threads"] == 2
     np.testing.assert_array_equal(again.force, one.force)
