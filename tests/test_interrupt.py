@@ -16,21 +16,14 @@ from pathlib import Path
 
 import pytest
 
+from tisim.sweep import sweep
+
 from conftest import SCENES
 
-SWEEP = [
-    "sweep",
-    str(SCENES / "single_bubble.yaml"),
-    "--param",
-    "gas.initial_pressure_ratio=0,0.1,0.2,0.3,0.4,0.5",
-    "-j",
-    "2",
-    "-q",
-    "--set",
-    "mesh.element_size=1.0e-3",
-    "--set",
-    "loading.increments=3",
-]
+PRESSURES = ["0", "0.1", "0.2", "0.3", "0.4", "0.5"]
+SETS = ["mesh.element_size=1.0e-3", "loading.increments=3"]
+SWEEP = ["sweep", str(SCENES / "single_bubble.yaml"), "--param", "gas.initial_pressure_ratio=" + ",".join(PRESSURES)]
+SWEEP += ["-j", "2", "-q", "--set", SETS[0], "--set", SETS[1]]
 RUN = [sys.executable, "-m", "tisim"]
 
 
@@ -41,9 +34,10 @@ def _table(path):
     return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]
 
 
-def test_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_table(tmp_path):
-    whole = subprocess.run(RUN + SWEEP + ["-o", str(tmp_path / "whole")], capture_output=True, text=True, timeout=600)
-    assert whole.returncode == 0, whole.stderr
+def test_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_table(tmp_path, workers):
+    # the uninterrupted reference in this process, on the session's pool (the same cases and table)
+    grid = [("gas.initial_pressure_ratio", PRESSURES)]
+    sweep(SCENES / "single_bubble.yaml", grid, tmp_path / "whole", overrides=SETS, workers=workers)
 
     out = tmp_path / "killed"
     p = subprocess.Popen(RUN + SWEEP + ["-o", str(out)], start_new_session=True, stdout=subprocess.DEVNULL)

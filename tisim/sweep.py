@@ -484,11 +484,13 @@ def sweep(
     progress=None,
     scheduler=None,
     force: bool = False,
+    workers: "Workers | None" = None,
 ):
     """Run the grid over `params` ([(key, [values])]) and write sweep.csv and overlay plots;
-    `scheduler`: a Dask distributed scheduler address to run the cases on (see run_cases)."""
+    `scheduler`: a Dask distributed scheduler address to run the cases on, `workers`: a
+    `Workers` pool to run them on (see run_cases)."""
     cases = grid_cases(scene, params, overrides)
-    results = run_cases(cases, outdir, jobs, progress, scheduler=scheduler, force=force)
+    results = run_cases(cases, outdir, jobs, progress, scheduler=scheduler, force=force, workers=workers)
     out = SweepResult(Path(outdir), params, results)
     write_table(out.outdir / "sweep.csv", results)
     plot_overlays(out)
