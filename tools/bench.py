@@ -29,6 +29,11 @@ Sections (every figure is the median of --repeat runs, with min and max):
              steps, step size, wall time per simulated second.
   dr         dynamic relaxation steps per increment against the element count (single
              bubble, three element sizes, 10 increments to 3 mm) and the fitted exponent.
+  felupe     time to result against an implicit Newton solver: `tisim run
+             scenes/benchmarks/disk.yaml` and FElupe on the same disk (tools/felupe_disk.py,
+             8 x 64 and 12 x 96 mixed quads) in alternating processes, F(2 mm) of each against a
+             fine FElupe reference (24 x 192), and the whole-process wall ratio of tisim to the
+             coarsest FElupe mesh at least as accurate. Needs `pip install '.[bench]'`.
 """
 
 from __future__ import annotations
@@ -47,7 +52,10 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "scenes" / "single_bubble.yaml"
-SECTIONS = ("machine", "step", "numpy", "compile", "curve", "reproduce", "vibration", "dr")
+SECTIONS = ("machine", "step", "numpy", "compile", "curve", "reproduce", "vibration", "dr", "felupe")
+DISK = ROOT / "scenes" / "benchmarks" / "disk.yaml"
+FELUPE_MESHES = ((8, 64), (12, 96))  # elements across the wall x around
+FELUPE_REFERENCE = (24, 192)  # F(2 mm) within 0.03 % of 48 x 384
 
 
 def stats(values) -> dict:
@@ -484,6 +492,58 @@ def section_dr(repeat: int) -> dict:
     return {"rows": rows, "exponent": slope, "note": "one run per size (deterministic step counts)"}
 
 
+def _felupe(nr: int, nt: int) -> tuple[float, dict]:
+    wall, p = _python([str(ROOT / "tools" / "felupe_disk.py"), str(nr), str(nt)])
+    return wall, json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def section_felupe(repeat: int) -> dict:
+    """tisim and FElupe on the benchmark disk, alternating processes (tisim, then each FElupe
+    mesh, `repeat` rounds); errors of F(2 mm) against the fine FElupe reference."""
+    _, ref = _felupe(*FELUPE_REFERENCE)
+    f_ref = ref["force_N_per_m"][-1]
+    tisim_walls, fe_walls = [], {m: [] for m in FELUPE_MESHES}
+    for _ in range(repeat):
+        wall, summary = _tisim_run(DISK)
+        tisim_walls.append(wall)
+        for m in FELUPE_MESHES:
+            w, fe = _felupe(*m)
+            fe_walls[m].append(w)
+    f_tisim = summary["force_at_max_displacement_N_per_m"]
+    out = {
+        "reference": {"mesh": list(FELUPE_REFERENCE), "force_N_per_m": f_ref, "felupe": ref["felupe"]},
+        "tisim": {
+            "elements": summary["mesh"]["elements"],
+            "steps": summary["total_steps"],
+            "force_N_per_m": f_tisim,
+            "error": f_tisim / f_ref - 1.0,
+            "process_wall_s": stats(tisim_walls),
+        },
+        "felupe": [],
+    }
+    for m in FELUPE_MESHES:
+        _, fe = _felupe(*m)
+        f = fe["force_N_per_m"][-1]
+        out["felupe"].append(
+            {
+                "mesh": list(m),
+                "elements": fe["elements"],
+                "force_N_per_m": f,
+                "error": f / f_ref - 1.0,
+                "penetration_m": fe["penetration_m"],
+                "process_wall_s": stats(fe_walls[m]),
+            }
+        )
+    as_good = [r for r in out["felupe"] if abs(r["error"]) <= abs(out["tisim"]["error"])]
+    if as_good:
+        best = as_good[0]
+        out["equal_accuracy"] = {
+            "felupe_mesh": best["mesh"],
+            "ratio": out["tisim"]["process_wall_s"]["median"] / best["process_wall_s"]["median"],
+        }
+    return out
+
+
 def table(res: dict) -> str:
     lines = []
     if "machine" in res:
@@ -559,6 +619,22 @@ def table(res: dict) -> str:
         r = res["dr"]
         pts = ", ".join(f"{x['elements']} el: {x['steps_per_increment']:.0f}" for x in r["rows"])
         lines.append(f"DR steps per increment: {pts}; exponent {r['exponent']:.3f}")
+    if "felupe" in res:
+        r = res["felupe"]
+        t = r["tisim"]
+        lines.append(
+            f"disk against FElupe {r['reference']['felupe']} (reference {r['reference']['mesh']}: "
+            f"F(2 mm) = {r['reference']['force_N_per_m']:.4f} N/m): tisim {t['elements']} el "
+            f"{fmt(t['process_wall_s'], 's', digits=3)}, error {t['error']:+.2%}"
+        )
+        for f in r["felupe"]:
+            lines.append(
+                f"  FElupe {f['mesh'][0]} x {f['mesh'][1]}: {fmt(f['process_wall_s'], 's', digits=3)}, "
+                f"error {f['error']:+.2%}, penetration {f['penetration_m']:.2g} m"
+            )
+        if "equal_accuracy" in r:
+            e = r["equal_accuracy"]
+            lines.append(f"  tisim / FElupe {e['felupe_mesh']} at equal accuracy: {e['ratio']:.2f}")
     return "\n".join(lines)
 
 
@@ -604,6 +680,8 @@ def main(argv=None) -> int:
             res[name] = section_reproduce(args.repeat)
         elif name == "vibration":
             res[name] = section_vibration(args.repeat)
+        elif name == "felupe":
+            res[name] = section_felupe(args.repeat)
         else:
             res[name] = section_dr(args.repeat)
         res[name]["section_wall_s"] = time.perf_counter() - t0
