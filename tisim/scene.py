@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import math
 import re
 import typing
@@ -528,6 +529,13 @@ def _build_material(value, ctx, path):
     return mat
 
 
+@functools.lru_cache(maxsize=None)
+def _type_hints(cls) -> dict:
+    """The resolved field types of a scene dataclass, once per class (resolving the string
+    annotations compiles each of them: ~4 ms a scene load otherwise)."""
+    return typing.get_type_hints(cls)
+
+
 def _build_dataclass(cls, value, ctx, path):
     if not isinstance(value, dict):
         _fail(ctx, path, f"expected a mapping of keys, got {_describe(value)}")
@@ -537,7 +545,7 @@ def _build_dataclass(cls, value, ctx, path):
             near = _closest(str(key), fields)
             hint = f" (did you mean '{near}'?)" if near else ""
             _fail(ctx, f"{path}.{key}" if path else str(key), f"unknown key{hint}; allowed: {', '.join(fields)}")
-    hints = typing.get_type_hints(cls)
+    hints = _type_hints(cls)
     kwargs = {}
     for name, f in fields.items():
         sub = f"{path}.{name}" if path else name
@@ -938,9 +946,11 @@ def _bone_clearance(ft: Fingertip, skin: float) -> float:
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     interface = np.stack([a * np.cos(t), b * np.sin(t)], 1) - skin * n
     bone = np.stack([ft.bone.width / 2 * np.cos(t), ft.bone.offset_y + ft.bone.height / 2 * np.sin(t)], 1)
-    # all pairwise squared distances as |p|^2 + |q|^2 - 2 p.q: one matrix product, no (720, 720, 2) array
-    d2 = np.sum(bone**2, 1)[:, None] + np.sum(interface**2, 1)[None, :] - 2.0 * bone @ interface.T
-    d = float(np.sqrt(max(d2.min(), 0.0)))
+    # min over the pairs of |p|^2 + |q|^2 - 2 p.q: one matrix product and one pass over it, no
+    # (720, 720, 2) array
+    g = bone @ (-2.0 * interface.T)
+    g += np.sum(interface**2, 1)[None, :]
+    d = float(np.sqrt(max((g.min(axis=1) + np.sum(bone**2, 1)).min(), 0.0)))
     inside = _points_in_polygon(bone, interface).all()
     return d if inside else -d
 
