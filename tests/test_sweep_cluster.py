@@ -35,11 +35,11 @@ def cluster():
         yield c
 
 
-def test_six_case_sweep_on_a_local_dask_cluster_matches_the_local_sweep(tmp_path, cluster):
+def test_six_case_sweep_on_a_local_dask_cluster_matches_the_local_sweep(tmp_path, cluster, workers):
     """6 cases through a LocalCluster (2 worker processes, 1 thread each) against the local
     process pool: sweep.csv identical except the wall times (both run solver.threads = 1,
     which is deterministic)."""
-    local = sweep(SCENES / "single_bubble.yaml", PARAMS, tmp_path / "local", jobs=2, overrides=COARSE)
+    local = sweep(SCENES / "single_bubble.yaml", PARAMS, tmp_path / "local", overrides=COARSE, workers=workers)
     remote = sweep(
         SCENES / "single_bubble.yaml",
         PARAMS,
