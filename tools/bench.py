@@ -499,7 +499,12 @@ def _felupe(nr: int, nt: int) -> tuple[float, dict]:
 
 def section_felupe(repeat: int) -> dict:
     """tisim and FElupe on the benchmark disk, alternating processes (tisim, then each FElupe
-    mesh, `repeat` rounds); errors of F(2 mm) against the fine FElupe reference."""
+    mesh, `repeat` rounds); errors of F(2 mm) against the fine FElupe reference. Skipped (and
+    said so) without FElupe."""
+    import importlib.util
+
+    if importlib.util.find_spec("felupe") is None:
+        return {"skipped": "FElupe is not installed: pip install '.[bench]'"}
     _, ref = _felupe(*FELUPE_REFERENCE)
     f_ref = ref["force_N_per_m"][-1]
     tisim_walls, fe_walls = [], {m: [] for m in FELUPE_MESHES}
@@ -619,7 +624,9 @@ def table(res: dict) -> str:
         r = res["dr"]
         pts = ", ".join(f"{x['elements']} el: {x['steps_per_increment']:.0f}" for x in r["rows"])
         lines.append(f"DR steps per increment: {pts}; exponent {r['exponent']:.3f}")
-    if "felupe" in res:
+    if "felupe" in res and "skipped" in res["felupe"]:
+        lines.append(f"disk against FElupe: skipped ({res['felupe']['skipped']})")
+    elif "felupe" in res:
         r = res["felupe"]
         t = r["tisim"]
         lines.append(
