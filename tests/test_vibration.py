@@ -373,3 +373,23 @@ def test_stable_step_uses_the_instantaneous_prony_moduli(law):
         ts, _ = stable_step(h.dev, h.model, lumped_masses(h.model), ~h.model.node_fixed, v)
         dts.append(ts.dt_stable)
     assert dts[0] == pytest.approx(dts[1], rel=1e-9)
+
+
+def test_samples_written_by_the_kernel_equal_one_launch_per_sample(preload_dir, monkeypatch):
+    """The step kernel writes up to SAMPLE_ROWS output samples per launch (`diag.SAMPLE_START`):
+    the sampled history, the fitted amplitudes and the ParaView frames are bitwise those of one
+    launch per sample (SAMPLE_ROWS = 1, the host reading the device after every sample)."""
+    s = scene("vibration.excitation.frequency=800", "vibration.excitation.fit_cycles=2",
+              "vibration.excitation.settle_time=0.004")  # fmt: skip
+    many = simulate_vibration(s, preload_dir, _quiet).frequencies[0]
+    monkeypatch.setattr(DynamicStepper, "SAMPLE_ROWS", 1)
+    one = simulate_vibration(s, preload_dir, _quiet).frequencies[0]
+    assert many.steps == one.steps and len(many.history["time_s"]) > 100
+    for key, values in one.history.items():
+        np.testing.assert_array_equal(many.history[key], values, err_msg=key)
+    assert many.transmissibility == one.transmissibility and many.strain_amplitude == one.strain_amplitude
+    assert len(many.frames) == len(one.frames) > 0
+    for (ta, ua, va), (tb, ub, vb) in zip(many.frames, one.frames):
+        assert ta == tb
+        np.testing.assert_array_equal(ua, ub)
+        np.testing.assert_array_equal(va, vb)
