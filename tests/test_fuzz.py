@@ -16,8 +16,6 @@ import dataclasses
 import io
 import math
 import os
-import subprocess
-import sys
 import time
 from collections import Counter
 from pathlib import Path
@@ -204,16 +202,13 @@ VALID_RUNS = [
 
 @pytest.mark.parametrize("scene,sets", VALID_RUNS)
 def test_valid_mutations_run_or_fail_cleanly(tmp_path, scene, sets):
+    """`tisim run` in this process (the command's own entry point, its kernels already loaded):
+    exit 0 or 3, one error line at most, a complete output folder."""
     coarse = ["mesh.element_size=1.0e-3", "loading.increments=2", "solver.max_steps=30000"]
     args = [a for s in coarse + sets for a in ("--set", s)]
-    p = subprocess.run(
-        [sys.executable, "-m", "tisim", "run", str(SCENES / scene), "-o", str(tmp_path / "o"), "-q", *args],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert p.returncode in (0, 3), p.stderr
-    assert "Traceback" not in p.stderr
+    rc, _, err = _cli("run", str(SCENES / scene), "-o", str(tmp_path / "o"), "-q", *args)
+    assert rc in (0, 3), err
+    assert "Traceback" not in err and len(err.strip().splitlines()) <= 1, err
     assert Path(tmp_path / "o" / "summary.json").is_file()
 
 
