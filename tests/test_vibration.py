@@ -205,14 +205,21 @@ def test_transient_is_extended_until_the_fit_window_settles(preload_dir):
     """Near the bone-on-cell resonance (40 Hz on the coarse model, peak |T| ~ 3.7) a 0.05 s
     settle time leaves a drifting fit window; the run goes on by fit_cycles until the two
     halves of the window agree within settle_tolerance (1 %): measured 11 cycles discarded
-    instead of 3, change 0.55 %. With the tolerance at infinity nothing is extended."""
-    base = ["vibration.excitation.frequency=40", "vibration.excitation.settle_time=0.05"]
-    r = simulate_vibration(scene(*base), preload_dir, _quiet).frequencies[0]
-    assert r.settle_change <= 0.01
-    assert r.discard_cycles > 3
-    fixed = simulate_vibration(scene(*base, "vibration.excitation.settle_tolerance=1e9"), preload_dir, _quiet)
-    assert fixed.frequencies[0].discard_cycles == 3
-    assert fixed.frequencies[0].settle_change > 0.01  # the short window had not settled
+    instead of 3, change 0.55 %. The first window checked (3 cycles discarded) had not
+    settled; with the tolerance at infinity nothing is extended (checked at 800 Hz, cheaper)."""
+    from tisim.vibration import discard_cycles
+
+    base = scene("vibration.excitation.frequency=40", "vibration.excitation.settle_time=0.05")
+    r = simulate_vibration(base, preload_dir, _quiet).frequencies[0]
+    first = discard_cycles(base.vibration.excitation, 40.0)  # 3
+    assert r.settle_change <= 0.01 and r.settle_changes[-1] == r.settle_change
+    assert r.discard_cycles > first
+    assert r.settle_changes[0] > 0.01  # the short window had not settled
+    assert len(r.settle_changes) == 1 + (r.discard_cycles - first) // r.fit_cycles  # one check per extension
+    short = scene("vibration.excitation.frequency=800", "vibration.excitation.settle_time=0.002",
+                  "vibration.excitation.settle_tolerance=1e9")  # fmt: skip
+    f = simulate_vibration(short, preload_dir, _quiet).frequencies[0]
+    assert f.discard_cycles == discard_cycles(short.vibration.excitation, 800.0) and len(f.settle_changes) == 1
 
 
 def test_restart_reuses_the_preload_state_file(tmp_path):

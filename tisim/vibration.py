@@ -103,6 +103,7 @@ class FrequencyResult:
     settle_change: float  # relative amplitude change, first vs second half of the fit
     history: dict = field(repr=False, default_factory=dict)
     frames: list = field(repr=False, default_factory=list)  # (t, u, v) over the last cycle
+    settle_changes: list = field(repr=False, default_factory=list)  # each fit window checked, in order
 
     @property
     def transmissibility(self) -> complex:
@@ -351,6 +352,7 @@ class Shaker:
 
         s = self.run_table(table(0, cycles), n_sub, dt, keep_from=(cycles - 1) / frequency)
         fit, change = window(s.arrays())
+        changes = [change]
         # run on while the fit window still drifts (a lightly damped mode near resonance)
         limit = skip + math.ceil(ex.max_settle_time * frequency)
         while change > ex.settle_tolerance and cycles - ex.fit_cycles < limit:
@@ -359,6 +361,7 @@ class Shaker:
             )
             cycles += ex.fit_cycles
             fit, change = window(s.arrays())
+            changes.append(change)
         skip = cycles - ex.fit_cycles
         n = cycles * per_cycle
         h = s.arrays()
@@ -390,6 +393,7 @@ class Shaker:
             change,
             h,
             s.frames,
+            changes,
         )
 
     def multisine(self) -> dict:
