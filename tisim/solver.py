@@ -38,7 +38,7 @@ from .runtime import without_ir_optimisation
 from .scene import Solver as SolverSpec
 
 # `parallel: auto` runs the step kernel on `threads` threads from this many elements, on one
-# below. Measured on a 2-vCPU machine (docs/performance.md), ns per element-step, one / two
+# below. Measured on a 2-vCPU machine (docs/performance_tried.md), ns per element-step, one / two
 # kernel threads: relaxation at 2,242 elements 145.6 / 89.3 (medians, alternating runs), at
 # 580 elements 17 % faster on two; the vibration scene (580 elements, ~60-600 steps per launch)
 # 130 s on one thread against 134-142 s on two. Below it one thread also spares the spinning.

@@ -3,7 +3,7 @@
 A toy kernel touches N ndarrays M times per launch, once with N plain ndarray arguments and once
 with the same arrays in P argument packs (`ti.types.argpack` of generic ndarrays), alternating.
 Taichi 1.7.4 on x64 refuses kernels with more than 64 argument elements, and a pack counts its
-members and itself (docs/performance.md, "What was tried").
+members and itself (docs/performance_tried.md).
 
     python tools/argpack_probe.py [--arrays 56] [--packs 8] [--inner 1000] [--launches 300]
 """

@@ -16,7 +16,7 @@ the nodes in contact):
   with the fine and coarse masses (its zero eigenvalues, the redundancy of the two sets
   of coordinates, dropped), and where a mode lives is measured by its displacements.
 
-docs/performance.md ("What was tried") quotes its figures.
+docs/performance_tried.md quotes its figures.
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ Nonlinear Solid Mechanics, 2000, sec. 6.10): per term i and Gauss point,
 and S = S_iso + sum_i Q_i, so g_i is the term's modulus relative to the long-term
 (quasi-static) one. The in-plane block suffices in plane strain (S13 = S23 = 0).
 
-Lanes: Taichi does not vectorise across loop iterations (docs/performance.md), so the kernels
+Lanes: Taichi does not vectorise across loop iterations (docs/performance_tried.md), so the kernels
 take LANES elements of one law at a time and every quantity is a LANES-vector, one element
 per lane: independent work in every operation, which LLVM packs into SIMD instructions and
 the CPU overlaps (the element costs 56 instead of 93 ns at 32,096 elements, one thread).
