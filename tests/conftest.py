@@ -131,6 +131,19 @@ PILLOW = [
 ]
 
 
+def preload_tangent(overrides, d0: float) -> float:
+    """dF/dd (N/m^2) of the quasi-static curve of vibration_single.yaml (with `overrides`) at the
+    preload displacement d0: central difference over the increments next to it (11 increments
+    to d0 + 0.1 mm). The heavy-bone tests' spring."""
+    import tisim
+
+    curve = ["loading.type=quasi_static", f"loading.max_displacement={d0 + 0.1e-3}", "loading.increments=11"]
+    qs = tisim.simulate(load_scene(SCENES / "vibration_single.yaml", list(overrides) + curve))
+    d, f = qs.displacement, qs.force
+    i = int(np.argmin(np.abs(d - d0)))
+    return float((f[i + 1] - f[i - 1]) / (d[i + 1] - d[i - 1]))
+
+
 def pillow_stiffness(shaker) -> tuple[float, float]:
     """(k = gamma p_abs w^2 / V + pi p / 2 in N/m^2, the flat contact's force p w in N/m) of a
     prepared pillow: w from the wall's mid-line length L = 2 w + pi h, h the cell's height."""

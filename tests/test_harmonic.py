@@ -17,7 +17,7 @@ from tisim.scene import load_scene
 from tisim.spectrum import band_centre, band_grid, band_mean, band_rms, harmonic_fit
 from tisim.vibration import band_table, band_values, prepare, simulate_vibration, spectrum_rows, write
 
-from conftest import PILLOW, SCENES, pillow_stiffness
+from conftest import PILLOW, SCENES, pillow_stiffness, preload_tangent
 
 pytestmark = pytest.mark.xdist_group("harmonic")
 
@@ -174,7 +174,6 @@ def test_heavy_bone_mode_is_the_quasi_static_spring(preload_dir):
     tangent spring k = dF/dd of the quasi-static curve, f = sqrt(k / M) / 2 pi within 5 % (the
     tissue's mass lowers it by a few %), carries most of the effective mass, and the harmonic
     transmissibility peaks there. Rayleigh alpha = 5 /s sets the damping ratio alpha / 2 w."""
-    from tisim.quasistatic import simulate
 
     M = 2.0
     s = scene(
@@ -187,15 +186,7 @@ def test_heavy_bone_mode_is_the_quasi_static_spring(preload_dir):
         "vibration.damping.rayleigh_alpha=5",
     )
     res = simulate_vibration(s, preload_dir, _quiet)
-    d0 = res.preload.displacement
-    qs = simulate(
-        load_scene(
-            SCENES / "vibration_single.yaml",
-            COARSE + ["loading.type=quasi_static", f"loading.max_displacement={d0 + 0.1e-3}", "loading.increments=11"],
-        )
-    )
-    i = int(np.argmin(np.abs(qs.displacement - d0)))
-    k = (qs.force[i + 1] - qs.force[i - 1]) / (qs.displacement[i + 1] - qs.displacement[i - 1])
+    k = preload_tangent(COARSE, res.preload.displacement)
     f_expected = math.sqrt(k / M) / (2 * math.pi)
     mode = res.modes[0]
     assert abs(mode.frequency / f_expected - 1) < 0.05, (mode.frequency, f_expected)

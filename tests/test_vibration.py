@@ -17,11 +17,11 @@ from tisim.device import DeviceArrays
 from tisim.dynamics import DynamicStepper, contact_stiffness_bound, lumped_masses, stable_step
 from tisim.kernels import diag as D
 from tisim.model import build_model
-from tisim.quasistatic import QuasiStaticRun, simulate
+from tisim.quasistatic import QuasiStaticRun
 from tisim.scene import load_scene
 from tisim.vibration import prepare, simulate_vibration, write
 
-from conftest import PILLOW, SCENES, pillow_stiffness
+from conftest import PILLOW, SCENES, pillow_stiffness, preload_tangent
 
 # under pytest-xdist all of the module on one worker: one preload state file shared by the module's tests
 pytestmark = pytest.mark.xdist_group("vibration")
@@ -110,16 +110,7 @@ def test_bone_resonance_matches_quasi_static_tangent(preload_dir):
     M = 2.0
     s = scene(*ELASTIC, f"vibration.bone.mass={M}")
     sh = prepare(s, preload_dir, _quiet)
-    d0 = sh.preload.displacement
-    qs = simulate(
-        load_scene(
-            SCENES / "vibration_single.yaml",
-            COARSE + ["loading.type=quasi_static", f"loading.max_displacement={d0 + 0.1e-3}", "loading.increments=11"],
-        )
-    )
-    d, f = qs.displacement, qs.force
-    i = int(np.argmin(np.abs(d - d0)))
-    k = (f[i + 1] - f[i - 1]) / (d[i + 1] - d[i - 1])
+    k = preload_tangent(COARSE, sh.preload.displacement)
     f_expected = math.sqrt(k / M) / (2 * math.pi)
 
     dt = sh.time_step.dt
