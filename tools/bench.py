@@ -507,12 +507,12 @@ def section_felupe(repeat: int) -> dict:
         return {"skipped": "FElupe is not installed: pip install '.[bench]'"}
     _, ref = _felupe(*FELUPE_REFERENCE)
     f_ref = ref["force_N_per_m"][-1]
-    tisim_walls, fe_walls = [], {m: [] for m in FELUPE_MESHES}
+    tisim_walls, fe_walls, fe_out = [], {m: [] for m in FELUPE_MESHES}, {}
     for _ in range(repeat):
         wall, summary = _tisim_run(DISK)
         tisim_walls.append(wall)
         for m in FELUPE_MESHES:
-            w, fe = _felupe(*m)
+            w, fe_out[m] = _felupe(*m)
             fe_walls[m].append(w)
     f_tisim = summary["force_at_max_displacement_N_per_m"]
     out = {
@@ -527,7 +527,7 @@ def section_felupe(repeat: int) -> dict:
         "felupe": [],
     }
     for m in FELUPE_MESHES:
-        _, fe = _felupe(*m)
+        fe = fe_out[m]  # the last round's (Newton's result does not change between rounds)
         f = fe["force_N_per_m"][-1]
         out["felupe"].append(
             {
