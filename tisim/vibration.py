@@ -850,14 +850,13 @@ def _write_mode_shapes(res: VibrationResult, folder: Path) -> None:
         return
     u0 = res.preload.state["node_u"]
     bone = m.node_group == GROUP_BONE
+    node_dof = lin.dof_node >= 0  # the others: the rigid bone's vertical displacement
     phases = np.arange(16) / 16.0
     for k, md in enumerate(res.modes):
         field_ = np.zeros_like(u0)
-        for j, (i, c) in enumerate(zip(lin.dof_node, lin.dof_comp)):
-            if i >= 0:
-                field_[i, c] = md.shape[j]
-            else:
-                field_[bone, 1] = md.shape[j]
+        field_[lin.dof_node[node_dof], lin.dof_comp[node_dof]] = md.shape[node_dof]
+        if not node_dof.all():
+            field_[bone, 1] = md.shape[~node_dof][0]
         field_ *= 0.5 * m.element_size / max(np.abs(field_).max(), 1e-300)
         u = np.array([u0 + math.sin(2 * math.pi * p) * field_ for p in phases])
         frames = [{"mode": k + 1, "frequency_Hz": md.frequency, "phase": float(p)} for p in phases]
