@@ -3,6 +3,10 @@ the production kernels on hand-built models (blocks, annuli, loose bubbles)."""
 
 from __future__ import annotations
 
+import contextlib
+import io
+import os
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +37,13 @@ loading: {max_displacement: 1.5e-3, increments: 3}
 """
 
 
+def pytest_collection_modifyitems(items):
+    """Tests marked `taichi_reinit` (other precision, threads or optimisation: init_taichi starts a
+    new Taichi program, whose kernels compile again) run after the others, in their order: their
+    module's remaining tests would otherwise compile their kernels once more (~1.5 s a variant)."""
+    items.sort(key=lambda item: item.get_closest_marker("taichi_reinit") is not None)
+
+
 @pytest.fixture(scope="session", autouse=True)
 def taichi_cpu():
     init_taichi("cpu", "f64", 2)
@@ -47,6 +58,27 @@ def workers():
 
     with Workers(2) as pool:
         yield pool
+
+
+def tisim_cli(*argv, cwd=None) -> subprocess.CompletedProcess:
+    """`tisim ARGV` in this test process (tisim.cli.main, stdout and stderr captured, exit code as
+    returncode): the command line without a new interpreter, Taichi start and kernel load (~3 s of
+    CPU a call). The tests of the process itself (`python -m tisim`, signals, a terminal) spawn one."""
+    from tisim.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    here = os.getcwd()
+    try:
+        if cwd is not None:
+            os.chdir(cwd)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                rc = main([str(a) for a in argv])
+            except SystemExit as exc:  # argparse: usage errors, --help
+                rc = exc.code if isinstance(exc.code, int) else 2
+    finally:
+        os.chdir(here)
+    return subprocess.CompletedProcess(argv, rc, out.getvalue(), err.getvalue())
 
 
 def solid_part(X, quads, materials, layer=None, fixed=None, group=None, surface=None, closed=True):

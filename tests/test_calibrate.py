@@ -18,7 +18,7 @@ from tisim.calibrate import best_scene_texts, calibrate, evaluate_point, pareto_
 from tisim.scene import SceneError, load_scene
 from tisim.studyspec import evaluate_expression, load_spec
 
-from conftest import PROBE_SCENE
+from conftest import PROBE_SCENE, tisim_cli
 
 # under pytest-xdist all of the module on one worker: the module's reference runs (`truth`), computed once
 pytestmark = pytest.mark.xdist_group("calibrate")
@@ -124,22 +124,35 @@ def test_calibration_recovers_two_known_parameters(truth, tmp_path, workers):
     assert text.count("   # CALIBRATED: calibrated against") == 2
 
 
-def _running_trial(proc, storage: str, folder, timeout: float) -> int:
-    """The number of a trial that is RUNNING (number >= 1, so one has finished) and has started its runs."""
+def _running_trials(storage: str) -> list[int]:
     import optuna
 
+    try:
+        trials = optuna.load_study(study_name="recovery", storage=storage).trials
+    except Exception:  # the storage is not created yet
+        return []
+    return [t.number for t in trials if t.state.name == "RUNNING"]
+
+
+def _kill_in_a_trial(proc, storage: str, folder, timeout: float) -> int:
+    """SIGKILL the calibration while a trial (number >= 1, so one has finished) is RUNNING and has
+    started its runs; returns the number of the trial left RUNNING, read back from the storage
+    after the kill (the trial seen may have ended in the moment before it)."""
     t0 = time.time()
-    while time.time() - t0 < timeout:
-        assert proc.poll() is None, proc.stdout.read()
-        try:
-            trials = optuna.load_study(study_name="recovery", storage=storage).trials
-        except Exception:  # the storage is not created yet
-            trials = []
-        for t in trials:
-            if t.state.name == "RUNNING" and t.number >= 1 and any((folder / f"{t.number:04d}").glob("runs/*")):
-                return t.number
-        time.sleep(0.05)
-    raise AssertionError("no trial >= 1 started in time")
+    try:
+        while time.time() - t0 < timeout:
+            assert proc.poll() is None, proc.stdout.read()
+            if any(n >= 1 and any((folder / f"{n:04d}").glob("runs/*")) for n in _running_trials(storage)):
+                break
+            time.sleep(0.05)
+        else:
+            raise AssertionError("no trial >= 1 started in time")
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    running = _running_trials(storage)
+    assert len(running) == 1 and running[0] >= 1, running
+    return running[0]
 
 
 def test_killed_calibration_resumes_and_ends_where_a_straight_one_does(truth, tmp_path, workers):
@@ -163,11 +176,7 @@ def test_killed_calibration_resumes_and_ends_where_a_straight_one_does(truth, tm
     storage = f"sqlite:///{killed / 'calibrate.db'}"
     proc = subprocess.Popen(cmd + [str(killed)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)  # fmt: skip
-    try:
-        number = _running_trial(proc, storage, killed / "trials", 240)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
+    number = _kill_in_a_trial(proc, storage, killed / "trials", 240)
     done = [p for p in (killed / "trials").rglob("summary.json") if int(p.parts[len(killed.parts) + 1]) < number]
     before = {p: p.stat().st_mtime_ns for p in done}
     resumed = subprocess.run(cmd + [str(killed)], capture_output=True, text=True, timeout=300)
@@ -205,12 +214,7 @@ def test_bad_spec_is_exit_2_with_one_line_naming_the_key(tmp_path, edit, key):
     text = spec_text("targets:\n  - {quantity: F0, value: 1.0, tolerance: 0.1}\n")
     assert edit[0] in text
     spec = write_spec(tmp_path, text.replace(edit[0], edit[1], 1))
-    p = subprocess.run(
-        [sys.executable, "-m", "tisim", "calibrate", str(spec), "-o", str(tmp_path / "o")],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    p = tisim_cli("calibrate", spec, "-o", tmp_path / "o")
     assert p.returncode == 2, p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and key in lines[0] and str(spec) in lines[0], lines

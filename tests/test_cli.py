@@ -1,11 +1,12 @@
-"""`tisim run` end to end in a subprocess: outputs, exit codes, overrides."""
+"""`tisim run` end to end: outputs, exit codes, overrides. A subprocess (`python -m tisim`) where
+the process is the point (the entry point, --version, a terminal); the rest in process."""
 
 import csv
 import json
 import subprocess
 import sys
 
-from conftest import SCENES
+from conftest import SCENES, tisim_cli
 
 
 COARSE_RUN = [
@@ -67,7 +68,7 @@ def test_run_writes_history_summary_and_plot(tmp_path):
 def test_bad_input_exits_2_with_one_line(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("gas: {gamma: 0.9}\n")
-    p = tisim("run", str(bad), "-o", str(tmp_path / "never"))
+    p = tisim_cli("run", bad, "-o", tmp_path / "never")
     assert p.returncode == 2
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and str(bad) in lines[0] and "gas.gamma" in lines[0]
@@ -76,7 +77,7 @@ def test_bad_input_exits_2_with_one_line(tmp_path):
 
 def test_not_converged_exits_3_and_keeps_history(tmp_path):
     out = tmp_path / "out"
-    p = tisim(
+    p = tisim_cli(
         "run",
         str(SCENES / "bare_finger.yaml"),
         "-o",
@@ -110,7 +111,7 @@ def test_study_commands_reject_bad_arguments_with_one_line_and_exit_2(tmp_path):
         (("optimize", scene, "--increments", "3", "--set", "contact.friction=0.3"), "contact.friction is 0.3"),
         (("reproduce", "--scenes", str(tmp_path)), "expected a folder with single_bubble.yaml"),
     ):
-        p = tisim(*args, "-o", str(tmp_path / "out"), cwd=tmp_path)
+        p = tisim_cli(*args, "-o", tmp_path / "out", cwd=tmp_path)
         assert p.returncode == 2, (args, p.stderr)
         lines = p.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: ") and expect in lines[0], (args, p.stderr)
@@ -156,7 +157,7 @@ def test_an_undefined_stiffness_is_null_in_summary_json_and_not_nan_on_the_conso
     """With loading.max_displacement 0 the secant and tangent stiffness are undefined: strict JSON
     has null for them (a NaN token would break jq and JavaScript), the console says undefined."""
     out = tmp_path / "out"
-    p = tisim(
+    p = tisim_cli(
         "run",
         str(SCENES / "single_bubble.yaml"),
         "-o",

@@ -10,10 +10,8 @@ longer than PER_CASE_S. A sample of the valid mutations is then run for real.
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import dataclasses
-import io
 import math
 import os
 import time
@@ -25,8 +23,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import SCENES
-from tisim.cli import main
+from conftest import SCENES, tisim_cli
 from tisim.model import build_model
 from tisim.scene import SceneError, load_scene
 
@@ -140,10 +137,8 @@ def _numbers(node):
 
 
 def _cli(*argv) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = main(list(argv))
-    return rc, out.getvalue(), err.getvalue()
+    p = tisim_cli(*argv)
+    return p.returncode, p.stdout, p.stderr
 
 
 def test_fuzzed_scenes_exit_0_or_2_with_one_line_and_write_nothing(tmp_path):

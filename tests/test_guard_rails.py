@@ -1,16 +1,14 @@
-"""Numerical guard rails, each provoked once through `tisim run`: exit 3, a one-line
+"""Numerical guard rails, each provoked once through `tisim run` (in process): exit 3, a one-line
 diagnostic naming what failed, where and a hint, the history up to the last converged
 increment kept and the summary saying `converged: false` with the reason."""
 
 import csv
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from conftest import SCENES
+from conftest import SCENES, tisim_cli
 
 COARSE = ["mesh.element_size=0.8e-3", "loading.increments=5"]
 
@@ -50,12 +48,7 @@ def test_guard_rail_stops_with_exit_3_and_keeps_the_converged_history(tmp_path, 
     scene, sets, phrase, kept = RAILS[rail]
     out = tmp_path / "out"
     args = [a for s in COARSE + sets for a in ("--set", s)]
-    p = subprocess.run(
-        [sys.executable, "-m", "tisim", "run", str(SCENES / f"{scene}.yaml"), "-o", str(out), "-q", *args],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    p = tisim_cli("run", SCENES / f"{scene}.yaml", "-o", out, "-q", *args)
     assert p.returncode == 3, p.stdout + p.stderr
     err = [ln for ln in p.stderr.splitlines() if ln.startswith("error:")]
     assert len(err) == 1 and phrase in err[0] and "hint:" in err[0], p.stderr

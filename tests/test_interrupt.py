@@ -18,7 +18,7 @@ import pytest
 
 from tisim.sweep import sweep
 
-from conftest import SCENES
+from conftest import SCENES, tisim_cli
 
 PRESSURES = ["0", "0.1", "0.2", "0.3", "0.4", "0.5"]
 SETS = ["mesh.element_size=1.0e-3", "loading.increments=3"]
@@ -114,7 +114,7 @@ def test_existing_output_needs_force_and_foreign_case_folders_are_kept(tmp_path)
     out.mkdir()
     (out / "notes.txt").write_text("mine")
     scene = str(SCENES / "single_bubble.yaml")
-    p = subprocess.run(RUN + ["run", scene, "-o", str(out)], capture_output=True, text=True, timeout=120)
+    p = tisim_cli("run", scene, "-o", out)
     assert p.returncode == 2 and "use --force" in p.stderr and (out / "notes.txt").read_text() == "mine"
     assert not (out / "summary.json").exists()
 
@@ -123,6 +123,6 @@ def test_existing_output_needs_force_and_foreign_case_folders_are_kept(tmp_path)
     case.mkdir(parents=True)
     (case / "summary.json").write_text(json.dumps({"tisim_version": "0.0.1", "complete": True}))
     args = ["sweep", scene, "--param", "gas.initial_pressure_ratio=0", "-o", str(tmp_path / "sw")]
-    p = subprocess.run(RUN + args, capture_output=True, text=True, timeout=120)
+    p = tisim_cli(*args)
     assert p.returncode == 2 and "holds a complete run of another scene" in p.stderr
     assert json.loads((case / "summary.json").read_text())["tisim_version"] == "0.0.1"

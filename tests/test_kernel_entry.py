@@ -31,6 +31,7 @@ def test_table_is_consistent_and_within_the_argument_limit():
         assert len(A.kernel_arrays(kernel)) + len(scalars) <= 64
 
 
+@pytest.mark.taichi_reinit
 def test_device_uploads_the_table_arrays_with_their_types(harness_factory):
     from conftest import block_model
     from tisim.materials import MooneyRivlin

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from conftest import SCENES
+from conftest import SCENES, tisim_cli
 from tisim.outlock import LOCK_NAME, output_lock
 from tisim.scene import SceneError
 
@@ -42,7 +42,7 @@ def held(tmp_path):
 )
 def test_a_second_writer_gets_exit_2_naming_the_holder(held, command):
     folder, pid = held
-    p = subprocess.run([sys.executable, "-m", "tisim", *command, "-o", str(folder)], capture_output=True, text=True)
+    p = tisim_cli(*command, "-o", folder)
     assert p.returncode == 2, p.stderr
     assert f"{folder}: output folder in use by another tisim run (pid {pid} on {socket.gethostname()})" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1

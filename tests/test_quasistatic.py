@@ -75,12 +75,14 @@ def test_half_model_matches_full_model_within_2_percent(single):
     np.testing.assert_allclose(half.history["area_m2_0"], single.history["area_m2_0"], rtol=0.02)
 
 
+@pytest.mark.taichi_reinit
 def test_f32_matches_f64_within_1_percent(single):
     lo = run("single_bubble", "solver.precision=f32", "solver.max_steps=100000")
     assert lo.converged, lo.failure
     np.testing.assert_allclose(lo.force[1:], single.force[1:], rtol=0.01)
 
 
+@pytest.mark.taichi_reinit
 def test_runs_are_deterministic_across_repeats_and_threads(single):
     """For a given thread count a run is bitwise reproducible: nodal forces are gathered, not
     atomically added, and the step kernel's threads add their partial sums in thread order.
@@ -213,6 +215,7 @@ def test_quadratic_start_guess_keeps_the_curve_and_saves_steps(single):
     assert single.summary["total_steps"] < linear.summary["total_steps"]
 
 
+@pytest.mark.taichi_reinit
 def test_unoptimised_kernels_give_the_same_curve(single):
     """solver.kernel_optimization false (Taichi's IR passes off, LLVM still on; compiles ~7x
     faster): the same coarse curve, to the relaxation tolerance."""

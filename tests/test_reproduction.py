@@ -22,7 +22,7 @@ import pytest
 from tisim.reproduce import SETUPS, reproduce, reproduce_all
 from tisim.result import load_fields
 
-from conftest import ROOT
+from conftest import ROOT, tisim_cli
 
 # under pytest-xdist all of the module on one worker: one `tisim reproduce --quick` shared by the module's tests
 pytestmark = pytest.mark.xdist_group("reproduction")
@@ -220,16 +220,13 @@ def test_cli_sweep_matches_the_reproduction_curves_exactly(quick, tmp_path):
     """`tisim sweep` with the quick overrides reruns two of the study's cases; serial-mode
     runs are deterministic, so the forces must agree to every printed digit."""
     import csv
-    import subprocess
-    import sys
 
     _, data = quick
     from tisim.reproduce import RESOLUTIONS
 
     sets = [a for o in RESOLUTIONS["quick"].overrides for a in ("--set", o)]
-    cmd = [sys.executable, "-m", "tisim", "sweep", str(ROOT / "scenes" / "single_bubble.yaml"), "-q"]
-    cmd += ["--param", "gas.initial_pressure_ratio=0.0,0.3", "-j", "2", "-o", str(tmp_path / "sw"), *sets]
-    p = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    cmd = ["sweep", ROOT / "scenes" / "single_bubble.yaml", "-q", "--param", "gas.initial_pressure_ratio=0.0,0.3"]
+    p = tisim_cli(*cmd, "-j", "2", "-o", tmp_path / "sw", *sets)
     assert p.returncode == 0, p.stderr
     rows = list(csv.DictReader(open(tmp_path / "sw" / "sweep.csv")))
     assert [r["gas.initial_pressure_ratio"] for r in rows] == ["0.0", "0.3"]
