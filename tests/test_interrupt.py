@@ -50,8 +50,8 @@ def test_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_table(tmp_path, 
     assert 2 <= len(finished) < 6, f"{len(finished)} cases had finished when the sweep was killed"
     assert not (out / "sweep.csv").exists()
 
-    resumed = subprocess.run(RUN + SWEEP + ["-o", str(out)], capture_output=True, text=True, timeout=600)
-    assert resumed.returncode == 0, resumed.stderr
+    # resumed in this process on the session's pool (the command's own pool would load the kernels again)
+    sweep(SCENES / "single_bubble.yaml", grid, out, overrides=SETS, workers=workers)
     assert _table(out / "sweep.csv") == _table(tmp_path / "whole" / "sweep.csv")
     for name, text in finished.items():  # complete cases were read back, not rerun (same wall time)
         assert (out / name / "summary.json").read_text() == text

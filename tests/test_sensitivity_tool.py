@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
+import os
 import subprocess
-import sys
 from pathlib import Path
 
 from conftest import PROBE_SCENE, ROOT
@@ -36,9 +38,28 @@ quantities:
 """
 
 
+def _tool():
+    """tools/sensitivity.py as a module (it is a script, not part of the package)."""
+    import importlib.util
+
+    mod_spec = importlib.util.spec_from_file_location("sensitivity_tool", TOOL)
+    tool = importlib.util.module_from_spec(mod_spec)
+    mod_spec.loader.exec_module(tool)
+    return tool
+
+
 def _run(spec: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, str(TOOL), str(spec), "--method", "morris", "--trajectories", "2", "-j", "2"]
-    return subprocess.run(cmd + ["-o", str(out), *extra], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    """The tool's main in this process (its worker pool as on the command line), from the checkout."""
+    argv = [str(spec), "--method", "morris", "--trajectories", "2", "-j", "2", "-o", str(out), *extra]
+    stdout, stderr = io.StringIO(), io.StringIO()
+    here = os.getcwd()
+    os.chdir(ROOT)
+    try:
+        with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+            rc = _tool().main(argv)
+    finally:
+        os.chdir(here)
+    return subprocess.CompletedProcess(argv, rc, stdout.getvalue(), stderr.getvalue())
 
 
 def test_morris_ranks_factors_writes_outputs_and_reuses_points(tmp_path):
@@ -90,15 +111,11 @@ def test_morris_ranks_factors_writes_outputs_and_reuses_points(tmp_path):
 def test_invalid_design_groups_are_replaced_by_the_next_valid_ones():
     """A trajectory with a point outside the valid region is skipped for the next one of the seeded stream;
     where every point is valid the design is SALib's own (no runs: a plain predicate)."""
-    import importlib.util
-
     import numpy as np
 
     from tisim.sensitivity import Factor, morris_design
 
-    mod_spec = importlib.util.spec_from_file_location("sensitivity_tool", TOOL)
-    tool = importlib.util.module_from_spec(mod_spec)
-    mod_spec.loader.exec_module(tool)
+    tool = _tool()
     factors = [Factor("a"), Factor("b"), Factor("c")]
     make = lambda c: morris_design(factors, c, 4, 5)  # noqa: E731
     plain, _ = make(4)
