@@ -60,6 +60,16 @@ def workers():
         yield pool
 
 
+@pytest.fixture(scope="session")
+def dask_cluster():
+    """One Dask LocalCluster (2 worker processes, 1 thread each) for the tests that run on a
+    cluster, all in the xdist group "cluster" (one test process): its workers start Taichi and
+    load the kernels once."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
+        yield c
+
+
 def tisim_cli(*argv, cwd=None) -> subprocess.CompletedProcess:
     """`tisim ARGV` in this test process (tisim.cli.main, stdout and stderr captured, exit code as
     returncode): the command line without a new interpreter, Taichi start and kernel load (~3 s of

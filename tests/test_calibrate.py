@@ -282,16 +282,3 @@ def test_a_categorical_key_run_per_value_gets_one_study_each(truth, tmp_path, wo
     assert all(r["values"]["base"] == r["study"].split("=")[1][:-1] for r in res.trials)
     assert res.best["objective"] == min(r["objective"] for r in res.trials)
     assert (tmp_path / "out" / "trials" / "base-seams" / "0000").is_dir()
-
-
-def test_calibration_on_a_local_dask_cluster_matches_the_local_pool(truth, tmp_path, workers):
-    """The trials' runs through a LocalCluster (--scheduler) give the same trials as the local
-    worker pool: the same points and quantities (to round-off, as in the resume test)."""
-    distributed = pytest.importorskip("distributed")
-    spec = write_spec(tmp_path, spec_text(targets_for(truth), trials=3))
-    local = calibrate(spec, tmp_path / "local", confirm=False, workers=workers)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        remote = calibrate(spec, tmp_path / "dask", scheduler=cluster.scheduler_address, confirm=False)
-    assert [r["values"] for r in remote.trials] == [r["values"] for r in local.trials]
-    for a, b in zip(remote.trials, local.trials):
-        assert a["quantities"] == pytest.approx(b["quantities"], rel=1e-6)

@@ -1,4 +1,4 @@
-"""Sweeps on a Dask distributed cluster (`--scheduler`): the same table as local processes."""
+"""Sweeps and calibrations on a Dask distributed cluster (`--scheduler`): the same results as local processes."""
 
 from __future__ import annotations
 
@@ -10,8 +10,10 @@ from tisim.scene import SceneError
 from tisim.sweep import sweep
 
 from conftest import SCENES
+from test_calibrate import spec_text, targets_for, write_spec
+from tisim.calibrate import calibrate
 
-# under pytest-xdist all of the module on one worker: one Dask cluster shared by its tests
+# under pytest-xdist on one worker with the other cluster tests: one Dask cluster (conftest.dask_cluster)
 pytestmark = pytest.mark.xdist_group("cluster")
 
 COARSE = ("mesh.element_size=1.0e-3", "loading.max_displacement=1.0e-3", "loading.increments=2")
@@ -26,16 +28,7 @@ def _table(path):
     return rows
 
 
-@pytest.fixture(scope="module")
-def cluster():
-    """One LocalCluster (2 worker processes, 1 thread each) for the module's tests: its workers
-    start Taichi and load the kernels once."""
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
-        yield c
-
-
-def test_six_case_sweep_on_a_local_dask_cluster_matches_the_local_sweep(tmp_path, cluster, workers):
+def test_six_case_sweep_on_a_local_dask_cluster_matches_the_local_sweep(tmp_path, dask_cluster, workers):
     """6 cases through a LocalCluster (2 worker processes, 1 thread each) against the local
     process pool: sweep.csv identical except the wall times (both run solver.threads = 1,
     which is deterministic)."""
@@ -45,7 +38,7 @@ def test_six_case_sweep_on_a_local_dask_cluster_matches_the_local_sweep(tmp_path
         PARAMS,
         tmp_path / "dask",
         overrides=COARSE,
-        scheduler=cluster.scheduler_address,
+        scheduler=dask_cluster.scheduler_address,
     )
     assert len(remote.cases) == 6 and all(c.converged for c in remote.cases)
     assert _table(tmp_path / "dask" / "sweep.csv") == _table(tmp_path / "local" / "sweep.csv")
@@ -62,7 +55,7 @@ def test_unreachable_scheduler_is_a_clear_input_error(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("scene", ["single_bubble.yaml", "own_mesh.yaml"])
-def test_workers_that_do_not_share_the_clients_disk_or_folder(tmp_path, monkeypatch, scene, cluster):
+def test_workers_that_do_not_share_the_clients_disk_or_folder(tmp_path, monkeypatch, scene, dask_cluster):
     """The client in one folder with a relative scene path and a relative output folder, the
     workers in another working directory: the scene goes to the workers as data, the case
     folders come back and are written by the client; the workers' folder stays empty. An own
@@ -79,13 +72,13 @@ def test_workers_that_do_not_share_the_clients_disk_or_folder(tmp_path, monkeypa
     shutil.copy(SCENES / scene, client_dir / "cell.yaml")
     shutil.copytree(SCENES / "meshes", client_dir / "meshes")
     monkeypatch.chdir(client_dir)
-    with distributed.Client(cluster.scheduler_address) as c:
+    with distributed.Client(dask_cluster.scheduler_address) as c:
         home = c.run(os.getcwd)
         c.run(os.chdir, str(worker_dir))
     try:
-        res = sweep("cell.yaml", PARAMS[:1], "out", overrides=COARSE, scheduler=cluster.scheduler_address)
+        res = sweep("cell.yaml", PARAMS[:1], "out", overrides=COARSE, scheduler=dask_cluster.scheduler_address)
     finally:
-        with distributed.Client(cluster.scheduler_address) as c:
+        with distributed.Client(dask_cluster.scheduler_address) as c:
             for address, folder in home.items():
                 c.run(os.chdir, folder, workers=[address])
     assert len(res.cases) == 3 and all(case.converged for case in res.cases)
@@ -97,3 +90,15 @@ def test_workers_that_do_not_share_the_clients_disk_or_folder(tmp_path, monkeypa
     # a rerun reads every case back (the record names the client's scene, not the worker's copy)
     again = sweep("cell.yaml", PARAMS[:1], "out", overrides=COARSE, scheduler="tcp://127.0.0.1:9")
     assert all(case.reused for case in again.cases)
+
+
+def test_calibration_on_a_local_dask_cluster_matches_the_local_pool(tmp_path, workers, dask_cluster):
+    """The trials' runs through a LocalCluster (--scheduler) give the same trials as the local
+    worker pool: the same points and quantities (to round-off, as in the resume test). The
+    targets are near the true point's quantities; their values do not matter here."""
+    spec = write_spec(tmp_path, spec_text(targets_for({"F0": 242.0, "area3": 2.66e-5}), trials=3))
+    local = calibrate(spec, tmp_path / "local", confirm=False, workers=workers)
+    remote = calibrate(spec, tmp_path / "dask", scheduler=dask_cluster.scheduler_address, confirm=False)
+    assert [r["values"] for r in remote.trials] == [r["values"] for r in local.trials]
+    for a, b in zip(remote.trials, local.trials):
+        assert a["quantities"] == pytest.approx(b["quantities"], rel=1e-6)
