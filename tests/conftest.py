@@ -51,9 +51,10 @@ def taichi_cpu():
 
 @pytest.fixture(scope="session")
 def workers():
-    """One pool of two worker processes per test process, shared by the tests that run cases in
-    workers (calibrations, the reproduction): each worker starts Taichi and loads its kernels
-    once instead of once per test (~2 s a worker)."""
+    """One pool of two worker processes, shared by the tests that run cases in workers
+    (calibrations, the reproduction, sweeps): each worker starts Taichi and loads its kernels
+    once instead of once per test (~2 s a worker and variant). The tests that use it are in the
+    xdist group "pool", so that the session has one such pool, not one per test process."""
     from tisim.sweep import Workers
 
     with Workers(2) as pool:

@@ -20,8 +20,9 @@ from tisim.studyspec import evaluate_expression, load_spec
 
 from conftest import PROBE_SCENE, tisim_cli
 
-# under pytest-xdist all of the module on one worker: the module's reference runs (`truth`), computed once
-pytestmark = pytest.mark.xdist_group("calibrate")
+# under pytest-xdist on the worker of the session pool's tests (conftest.workers): the module's
+# reference runs (`truth`) computed once, and one pool whose processes have loaded the kernels
+pytestmark = pytest.mark.xdist_group("pool")
 
 TRUE = {"height": 3.5e-3, "wall": 0.3e-3}
 

@@ -13,8 +13,9 @@ from conftest import SCENES
 from test_calibrate import spec_text, targets_for, write_spec
 from tisim.calibrate import calibrate
 
-# under pytest-xdist on one worker with the other cluster tests: one Dask cluster (conftest.dask_cluster)
-pytestmark = pytest.mark.xdist_group("cluster")
+# under pytest-xdist on the worker of the session pool's tests (conftest.workers), which also holds
+# the one Dask cluster (conftest.dask_cluster)
+pytestmark = pytest.mark.xdist_group("pool")
 
 COARSE = ("mesh.element_size=1.0e-3", "loading.max_displacement=1.0e-3", "loading.increments=2")
 PARAMS = [("gas.initial_pressure_ratio", ["0", "0.3", "0.7"]), ("bubbles.0.membrane.thickness", ["0.2e-3", "0.3e-3"])]

@@ -34,6 +34,7 @@ def _table(path):
     return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]
 
 
+@pytest.mark.xdist_group("pool")  # with the other tests of the session pool (conftest.workers)
 def test_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_table(tmp_path, workers):
     # the uninterrupted reference in this process, on the session's pool (the same cases and table)
     grid = [("gas.initial_pressure_ratio", PRESSURES)]

@@ -24,8 +24,9 @@ from tisim.result import load_fields
 
 from conftest import ROOT, tisim_cli
 
-# under pytest-xdist all of the module on one worker: one `tisim reproduce --quick` shared by the module's tests
-pytestmark = pytest.mark.xdist_group("reproduction")
+# under pytest-xdist on the worker of the session pool's tests (conftest.workers): one
+# `tisim reproduce --quick` shared by the module's tests
+pytestmark = pytest.mark.xdist_group("pool")
 
 
 @pytest.fixture(scope="module")

@@ -12,6 +12,7 @@ from conftest import SCENES
 COARSE = ("mesh.element_size=1.0e-3", "loading.max_displacement=1.0e-3", "loading.increments=2")
 
 
+@pytest.mark.xdist_group("pool")  # with the other tests of the session pool (conftest.workers)
 def test_workers_serve_several_calls_with_the_same_processes_and_results(tmp_path, workers):
     cases = grid_cases(SCENES / "single_bubble.yaml", [("gas.initial_pressure_ratio", ["0", "0.3"])], COARSE)
     other = run_cases(cases, tmp_path / "other", workers=workers)  # the session's pool, which ran other cases
