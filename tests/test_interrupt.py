@@ -59,18 +59,33 @@ def test_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_table(tmp_path, 
     print(f"killed after {len(finished)} of 6 cases; resumed table equals the uninterrupted one")
 
 
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process (/proc/PID/stat fields 14 and 15), 0 once it is gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def test_sigterm_stops_a_sweep_and_its_workers(tmp_path):
+    """SIGTERM to the sweep's main process while both workers are in a case (each has used 3 s of
+    CPU: started, kernels loaded and more than a second into its first case of ~10 s): it stops
+    its workers instead of waiting for their cases, exits 130 and leaves no process running."""
     out = tmp_path / "sw"
-    slow = SWEEP[:-1] + ["loading.increments=15"]  # cases of about 10 s: a stop that waited for them would show
+    slow = SWEEP[:-1] + ["loading.increments=30"]  # cases of ~10 s of CPU: a stop that waited for them would show
     p = subprocess.Popen(RUN + slow + ["-o", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     t0 = time.time()
-    while not list(out.glob("*/history.csv")) and time.time() - t0 < 300:  # a case done, the next ones running
+    workers: list[int] = []
+    while time.time() - t0 < 300:
+        workers = [
+            int(c) for c in subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True, text=True).stdout.split()
+        ]
+        if sum(_cpu_seconds(w) >= 3.0 for w in workers) >= 2:
+            break
         time.sleep(0.2)
-    time.sleep(1.0)
-    workers = [
-        int(c) for c in subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True, text=True).stdout.split()
-    ]
     assert workers, "the sweep runs its cases in worker processes"
+    assert not list(out.glob("*/history.csv")), "a case finished before the stop: make the cases longer"
     p.send_signal(signal.SIGTERM)  # the main process only: it must stop its workers itself
     t_sig = time.time()
     stdout, stderr = p.communicate(timeout=120)
