@@ -180,7 +180,7 @@ def test_killed_calibration_resumes_and_ends_where_a_straight_one_does(truth, tm
     number = _kill_in_a_trial(proc, storage, killed / "trials", 240)
     done = [p for p in (killed / "trials").rglob("summary.json") if int(p.parts[len(killed.parts) + 1]) < number]
     before = {p: p.stat().st_mtime_ns for p in done}
-    resumed = subprocess.run(cmd + [str(killed)], capture_output=True, text=True, timeout=300)
+    resumed = tisim_cli(*cmd[3:], killed)  # the same command, in this process
     assert resumed.returncode == 0, resumed.stderr
     assert f"resume: trial {number} was interrupted" in resumed.stdout
     calibrate(spec, tmp_path / "straight", workers=workers)  # the same calibration, uninterrupted
