@@ -172,6 +172,6 @@ def test_an_undefined_stiffness_is_null_in_summary_json_and_not_nan_on_the_conso
     assert p.returncode == 0, p.stderr
     s = _strict_load(out / "summary.json")
     assert s["secant_stiffness_N_per_m2"] is None and s["tangent_stiffness_at_max_N_per_m2"] is None
-    assert "nan" not in p.stdout.lower() and "secant stiffness undefined" in p.stdout
+    assert "nan" not in p.stdout.lower() and "secant stiffness undefined," in p.stdout  # no unit after it
     assert "= -0 " not in p.stdout  # the force at d = 0 (a negative zero) prints as 0
     assert "RuntimeWarning" not in p.stderr

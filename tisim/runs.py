@@ -50,9 +50,12 @@ class RunKind:
     plot_process: bool = False  # its figure is drawn in a helper process (`plot_process`) while it runs
 
 
-def _num(v, fmt: str = ".4g") -> str:
-    """A number for the console; "undefined" where it has none (e.g. a stiffness at d = 0)."""
-    return "undefined" if v is None or not math.isfinite(v) else format(v + 0.0, fmt)  # + 0.0: no "-0"
+def _num(v, unit: str = "", fmt: str = ".4g") -> str:
+    """A number and its unit for the console; "undefined" (no unit) where it has none (e.g. a
+    stiffness at d = 0)."""
+    if v is None or not math.isfinite(v):
+        return "undefined"
+    return format(v + 0.0, fmt) + (f" {unit}" if unit else "")  # + 0.0: no "-0"
 
 
 def _quasistatic(scene: Scene, outdir, say, tick) -> RunOutcome:
@@ -68,8 +71,9 @@ def _quasistatic(scene: Scene, outdir, say, tick) -> RunOutcome:
     result = simulate(scene, progress=progress)
     s = result.summary
     console = (
-        f"{scene.name}: F(d = {s['max_displacement_m'] * 1e3:.3g} mm) = {_num(s['force_at_max_displacement_N_per_m'])} "
-        f"N/m, secant stiffness {_num(s['secant_stiffness_N_per_m2'])} N/m^2, {s['total_steps']} steps, "
+        f"{scene.name}: F(d = {s['max_displacement_m'] * 1e3:.3g} mm) = "
+        f"{_num(s['force_at_max_displacement_N_per_m'], 'N/m')}, "
+        f"secant stiffness {_num(s['secant_stiffness_N_per_m2'], 'N/m^2')}, {s['total_steps']} steps, "
         f"{s['wall_time_s']:.1f} s, converged: {str(s['converged']).lower()}"
     )
     return RunOutcome(
