@@ -191,20 +191,34 @@ def reproduce_all(
     outdir, quick: bool = False, jobs: int | None = None, scene_dir=None, progress=None, tick=None, force=False,
     scene_sets=SCENE_SETS, workers: Workers | None = None,
 ) -> dict:  # fmt: skip
-    """`reproduce` for each scene set into outdir/<name>/ on one worker pool (its own, or
-    `workers`), then the combined `report.md` (claims table with one column per scene set,
-    prediction counts) and `reproduction.json` ({"scene_sets": {name: that set's record}})."""
+    """`reproduce` for each scene set into outdir/<name>/, the sets side by side on one worker
+    pool (its own, or `workers`: one set's sequential search leaves a worker free, which the
+    other's runs take), then the combined `report.md` (claims table with one column per scene
+    set, prediction counts) and `reproduction.json` ({"scene_sets": {name: that set's record}})."""
     t0 = time.perf_counter()
     out = Path(outdir)
     for c in scene_sets:  # every scene error before anything runs
         find_scene_dir(scene_dir, c.setups())
-    found = {}
+    say = progress or (lambda m: None)
+    for c in scene_sets:
+        say(f"scene set {c.name} ({c.title}): {', '.join(c.scene_files)}")
+    threads = ThreadPoolExecutor(len(scene_sets))
     with nullcontext(workers) if workers is not None else Workers(jobs) as workers:
-        for c in scene_sets:
-            (progress or (lambda m: None))(f"scene set {c.name} ({c.title}): {', '.join(c.scene_files)}")
-            found[c.name] = reproduce(
-                out / c.name, quick, jobs, scene_dir, progress, tick, force, scene_set=c, workers=workers
-            )
+        try:
+            futures = [
+                threads.submit(reproduce, out / c.name, quick, jobs, scene_dir, progress, tick, force, c, workers)
+                for c in scene_sets
+            ]
+            wait(futures, return_when=FIRST_EXCEPTION)  # an error in one set stops the other
+            failed = [f.exception() for f in futures if f.done() and f.exception() is not None]
+            if failed:
+                raise failed[0]
+            found = {c.name: f.result() for c, f in zip(scene_sets, futures)}
+        except BaseException:
+            workers.terminate()
+            raise
+        finally:
+            threads.shutdown()
     data = {
         "tisim_version": __version__,
         "resolution": next(iter(found.values()))["resolution"],
