@@ -113,6 +113,15 @@ def _polyline(b: Bubble, ds: float, half: bool) -> BubbleGeometry:
     if not split and np.allclose(P[0], P[-1]):
         P = P[:-1]
     ring = P if split else np.concatenate([P, P[:1]])
+    # a repeated point is a zero-length segment, which the crossing test cannot see between neighbours
+    scale = float(np.ptp(ring, axis=0).max()) or 1.0
+    short = np.flatnonzero(np.linalg.norm(np.diff(ring, axis=0), axis=1) <= 1e-9 * scale)
+    if short.size:
+        k = int(short[0])
+        raise ValueError(
+            f"the outline crosses or touches itself: points[{k}] and points[{(k + 1) % len(P)}] coincide "
+            f"({ring[k][0]:g}, {ring[k][1]:g}); expected distinct neighbouring points"
+        )
     # the whole outline (a half model's chain with its mirror image) must be a simple polygon
     full = np.concatenate([P, (P[::-1] * [-1.0, 1.0])[1:]]) if split else ring
     crossing = outline_crossing(full)
