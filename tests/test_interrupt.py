@@ -70,10 +70,11 @@ def _cpu_seconds(pid: int) -> float:
 
 def test_sigterm_stops_a_sweep_and_its_workers(tmp_path):
     """SIGTERM to the sweep's main process while both workers are in a case (each has used 3 s of
-    CPU: started, kernels loaded and more than a second into its first case of ~10 s): it stops
+    CPU: started, kernels loaded and more than a second into its first case of ~50 s): it stops
     its workers instead of waiting for their cases, exits 130 and leaves no process running."""
     out = tmp_path / "sw"
-    slow = SWEEP[:-1] + ["loading.increments=30"]  # cases of ~10 s of CPU: a stop that waited for them would show
+    # cases of ~50 s of CPU: none ends within the test, even after a cold compile
+    slow = SWEEP[:-1] + ["loading.increments=150"]
     p = subprocess.Popen(RUN + slow + ["-o", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     t0 = time.time()
     workers: list[int] = []
