@@ -37,6 +37,52 @@ loading: {max_displacement: 1.5e-3, increments: 3}
 """
 
 
+# The kernels the default suite launches, (kernel, variant bits, laws mask, precision): compiled
+# into the offline cache before the tests start (`tisim.precompile`), side by side in two short
+# processes, so that the test processes and the pools and clusters they start load them (~0.5 s)
+# instead of each compiling them (5-9 s each on an empty cache: the cache is written only when a
+# process ends). A key missing here only costs time; the session warns of it (`_kernel_list_check`).
+SUITE_KERNELS = [
+    *[("advance", v, 3, "f64") for v in (0, 1, 4, 12)],  # the fingertip (Mooney-Rivlin + linear)
+    *[("advance", v, 1, "f64") for v in (0, 1, 4, 12)],  # Mooney-Rivlin blocks
+    *[("advance", v, 0, "f64") for v in (0, 2, 4, 6)],  # cells alone, probe scenes
+    ("advance", 0, 2, "f64"),  # linear blocks
+    ("advance", 0, 4, "f64"),  # Ogden blocks
+    ("advance", 0, 3, "f32"),
+    *[("stiffness_bound", None, laws, "f64") for laws in (0, 1, 2, 3, 4)],
+    ("stiffness_bound", None, 3, "f32"),
+]
+
+
+def pytest_configure(config):
+    """Precompile SUITE_KERNELS in the main process before any test process starts, when the whole
+    suite runs (no paths, no -k) and TISIM_TEST_PRECOMPILE is not 0; a no-op where the offline
+    cache already holds them from these sources (`tisim.precompile`'s marker)."""
+    whole = config.args == list(config.getini("testpaths")) and not config.option.keyword
+    if hasattr(config, "workerinput") or not whole or os.environ.get("TISIM_TEST_PRECOMPILE", "1") == "0":
+        return
+    from tisim.precompile import KernelKey, precompile
+
+    try:
+        precompile([KernelKey(*k) for k in SUITE_KERNELS], jobs=2)
+    except RuntimeError as e:  # the tests compile what they need themselves, and show what fails
+        config.issue_config_time_warning(pytest.PytestWarning(str(e)), stacklevel=2)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _kernel_list_check():
+    """At the end of a test process: a warning naming the kernels it launched that SUITE_KERNELS
+    lacks (so they compiled here, not ahead)."""
+    yield
+    from tisim.kernels.launch import LAUNCHED
+
+    missing = sorted(LAUNCHED - set(SUITE_KERNELS), key=str)
+    if missing:
+        import warnings
+
+        warnings.warn(f"kernels launched but not in conftest.SUITE_KERNELS: {missing}", stacklevel=1)
+
+
 def pytest_collection_modifyitems(items):
     """Tests marked `taichi_reinit` (other precision, threads or optimisation: init_taichi starts a
     new Taichi program, whose kernels compile again) run after the others, in their order: their

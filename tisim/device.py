@@ -138,6 +138,7 @@ class DeviceArrays:
 
     def __init__(self, model: Model, precision: str):
         self.model = model
+        self.precision = precision
         self.np_fp = np.float64 if precision == "f64" else np.float32
         self.ti_fp = ti.f64 if precision == "f64" else ti.f32
         self.arrays: dict[str, ti.Ndarray] = {}

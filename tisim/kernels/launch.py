@@ -34,12 +34,20 @@ def step_variant(fparams: np.ndarray, iparams: np.ndarray, viscous: bool = False
     return variant
 
 
+# (kernel, variant, laws, precision) of each kernel launched in this process: the keys of
+# `tisim.precompile` (the test suite checks its list of them against this)
+LAUNCHED: set[tuple] = set()
+
+
 def launch_advance(dev, n_steps: int, viscous: bool = False) -> None:
     """Launch `entry.advance` for n_steps steps (with iparams[I_MOVE] = 0: one evaluation) on the
     arrays of `dev`, in the variant its parameters need; `viscous` compiles the Prony terms in."""
-    dev.call(entry.advance, n_steps=n_steps, variant=step_variant(dev.fparams, dev.iparams, viscous), laws=dev.laws)
+    variant = step_variant(dev.fparams, dev.iparams, viscous)
+    LAUNCHED.add(("advance", variant, dev.laws, dev.precision))
+    dev.call(entry.advance, n_steps=n_steps, variant=variant, laws=dev.laws)
 
 
 def launch_stiffness_bound(dev) -> None:
     """Launch `entry.stiffness_bound` (into node_stiffness and elem_tangent) on the arrays of `dev`."""
+    LAUNCHED.add(("stiffness_bound", None, dev.laws, dev.precision))
     dev.call(entry.stiffness_bound, laws=dev.laws)
