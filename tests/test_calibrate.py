@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
 import signal
+import sqlite3
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -125,35 +128,50 @@ def test_calibration_recovers_two_known_parameters(truth, tmp_path, workers):
     assert text.count("   # CALIBRATED: calibrated against") == 2
 
 
-def _running_trials(storage: str) -> list[int]:
-    import optuna
-
+def _running_trials(db: Path) -> list[int]:
+    """The numbers of the RUNNING trials of the study "recovery" in the calibration's Optuna
+    storage `db`, read with SQLite, read-only, from Optuna's tables: quick enough to poll every
+    10 ms, and it cannot create the tables (Optuna's own `load_study` would, from this process
+    while the calibration creates them: seen failing the calibration, "table trial_heartbeats
+    already exists")."""
     try:
-        trials = optuna.load_study(study_name="recovery", storage=storage).trials
-    except Exception:  # the storage is not created yet
+        with contextlib.closing(sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=1.0)) as con:
+            rows = con.execute(
+                "SELECT t.number FROM trials t JOIN studies s ON t.study_id = s.study_id"
+                " WHERE s.study_name = 'recovery' AND t.state = 'RUNNING'"
+            ).fetchall()
+    except sqlite3.OperationalError:  # no file or no tables yet
         return []
-    return [t.number for t in trials if t.state.name == "RUNNING"]
+    return sorted(r[0] for r in rows)
 
 
-def _kill_in_a_trial(proc, storage: str, folder, timeout: float) -> int:
-    """SIGKILL the calibration while a trial (number >= 1, so one has finished) is RUNNING and has
-    started its runs; returns the number of the trial left RUNNING, read back from the storage
-    after the kill (the trial seen may have ended in the moment before it)."""
-    t0 = time.time()
-    try:
-        while time.time() - t0 < timeout:
-            assert proc.poll() is None, proc.stdout.read()
-            if any(n >= 1 and any((folder / f"{n:04d}").glob("runs/*")) for n in _running_trials(storage)):
-                break
-            time.sleep(0.05)
-        else:
-            raise AssertionError("no trial >= 1 started in time")
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
-    running = _running_trials(storage)
-    assert len(running) == 1 and running[0] >= 1, running
-    return running[0]
+def _kill_in_a_trial(cmd: list[str], db: Path, folder, timeout: float) -> int:
+    """Start `cmd` and SIGKILL it while a trial (number >= 1, so one has finished) is RUNNING and
+    one of its two runs is done (its case folder is there); returns the number of the trial left
+    RUNNING, read back from the storage after the kill. The trial seen may end in the moment
+    before the kill, with no next one begun: then the (resuming) command starts again and is
+    killed again, at most three times."""
+    for _ in range(3):
+        proc = subprocess.Popen(
+            cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True
+        )
+        t0 = time.time()
+        try:
+            while time.time() - t0 < timeout:
+                assert proc.poll() is None, "the calibration ended before a kill found a trial running"
+                if any(n >= 1 and any((folder / f"{n:04d}").glob("runs/*")) for n in _running_trials(db)):
+                    break
+                time.sleep(0.01)
+            else:
+                raise AssertionError("no trial >= 1 started in time")
+        finally:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        running = _running_trials(db)
+        if running:
+            assert len(running) == 1 and running[0] >= 1, running
+            return running[0]
+    raise AssertionError("three kills found no trial running")
 
 
 def test_killed_calibration_resumes_and_ends_where_a_straight_one_does(truth, tmp_path, workers):
@@ -167,17 +185,14 @@ def test_killed_calibration_resumes_and_ends_where_a_straight_one_does(truth, tm
         "    source: test range (a wall thicker than half the dome height is refused, a failed trial)\n"
         "    set: {probe: {bubbles.0.membrane.thickness: 'wall * stretch'}}\n"
     )
-    # 12 increments: a trial's runs take seconds, so the kill finds one running
+    # 24 increments: a trial's two runs take ~0.5 s each here, so the 10 ms poll finds one running
     text = spec_text(targets_for(truth), trials=6, extra_param=bad).replace(
-        "startup_trials: 8", "startup_trials: 8\noverrides: [loading.increments=12]"
+        "startup_trials: 8", "startup_trials: 8\noverrides: [loading.increments=24]"
     )
     spec = write_spec(tmp_path, text)
     cmd = [sys.executable, "-m", "tisim", "calibrate", str(spec), "-j", "1", "-o"]
     killed = tmp_path / "killed"
-    storage = f"sqlite:///{killed / 'calibrate.db'}"
-    proc = subprocess.Popen(cmd + [str(killed)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            start_new_session=True)  # fmt: skip
-    number = _kill_in_a_trial(proc, storage, killed / "trials", 240)
+    number = _kill_in_a_trial(cmd + [str(killed)], killed / "calibrate.db", killed / "trials", 240)
     done = [p for p in (killed / "trials").rglob("summary.json") if int(p.parts[len(killed.parts) + 1]) < number]
     before = {p: p.stat().st_mtime_ns for p in done}
     resumed = tisim_cli(*cmd[3:], killed)  # the same command, in this process
