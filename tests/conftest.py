@@ -54,6 +54,7 @@ SUITE_KERNELS = [
 ]
 
 
+@pytest.hookimpl(trylast=True)  # after the terminal reporter is set up
 def pytest_configure(config):
     """Precompile SUITE_KERNELS in the main process before any test process starts, when the whole
     suite runs (no paths, no -k) and TISIM_TEST_PRECOMPILE is not 0; a no-op where the offline
@@ -63,6 +64,9 @@ def pytest_configure(config):
         return
     from tisim.precompile import KernelKey, precompile
 
+    reporter = config.pluginmanager.get_plugin("terminalreporter")
+    if reporter is not None:  # a pause of up to a minute on an empty cache: say what it is
+        reporter.write_line(f"tisim: compiling the suite's {len(SUITE_KERNELS)} kernels into the offline cache (once)")
     try:
         precompile([KernelKey(*k) for k in SUITE_KERNELS], jobs=2)
     except RuntimeError as e:  # the tests compile what they need themselves, and show what fails
