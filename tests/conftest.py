@@ -62,13 +62,16 @@ def pytest_configure(config):
     whole = config.args == list(config.getini("testpaths")) and not config.option.keyword
     if hasattr(config, "workerinput") or not whole or os.environ.get("TISIM_TEST_PRECOMPILE", "1") == "0":
         return
-    from tisim.precompile import KernelKey, precompile
+    from tisim.precompile import KernelKey, precompile, precompiled
 
+    keys = [KernelKey(*k) for k in SUITE_KERNELS]
+    if precompiled(keys):
+        return
     reporter = config.pluginmanager.get_plugin("terminalreporter")
     if reporter is not None:  # a pause of up to a minute on an empty cache: say what it is
         reporter.write_line(f"tisim: compiling the suite's {len(SUITE_KERNELS)} kernels into the offline cache (once)")
     try:
-        precompile([KernelKey(*k) for k in SUITE_KERNELS], jobs=2)
+        precompile(keys, jobs=2)
     except RuntimeError as e:  # the tests compile what they need themselves, and show what fails
         config.issue_config_time_warning(pytest.PytestWarning(str(e)), stacklevel=2)
 

@@ -65,6 +65,15 @@ def _marker(keys: list[KernelKey]) -> Path:
     return _cache_dir() / f"tisim-precompiled-{digest.hexdigest()[:32]}"
 
 
+def _sorted(keys: list[KernelKey]) -> list[KernelKey]:
+    return sorted(set(keys), key=lambda k: (k.precision, k.kernel, k.laws, k.variant or 0))
+
+
+def precompiled(keys: list[KernelKey]) -> bool:
+    """Whether the cache's marker says `keys` were compiled into it from these sources."""
+    return _marker(_sorted(keys)).exists()
+
+
 def precompile(keys: list[KernelKey], jobs: int = 2, timeout: float = 900.0) -> bool:
     """Compile `keys` into the offline cache in `jobs` child processes (keys dealt out in turn,
     one precision per child at a time); returns when all have exited: True, or False at once
@@ -72,10 +81,9 @@ def precompile(keys: list[KernelKey], jobs: int = 2, timeout: float = 900.0) -> 
     them to find out would cost ~0.6 s a kernel). A child that fails raises RuntimeError with its
     last line of output: nothing is wrong with the cache then, the kernels compile again where
     they are needed."""
-    keys = sorted(set(keys), key=lambda k: (k.precision, k.kernel, k.laws, k.variant or 0))
-    marker = _marker(keys)
-    if marker.exists():
+    if precompiled(keys):
         return False
+    keys = _sorted(keys)
     shares = [keys[j::jobs] for j in range(max(1, min(jobs, len(keys))))]
     procs = [
         subprocess.Popen(
@@ -92,7 +100,7 @@ def precompile(keys: list[KernelKey], jobs: int = 2, timeout: float = 900.0) -> 
         if p.returncode != 0:
             last = (out.strip().splitlines() or ["no output"])[-1]
             raise RuntimeError(f"precompile: a child exited with {p.returncode}: {last}")
-    marker.touch()
+    _marker(keys).touch()
     return True
 
 
