@@ -144,7 +144,7 @@ FIGURE_EIGHT = [[-5e-3, 0.15e-3], [5e-3, 4e-3], [5e-3, 0.15e-3], [-5e-3, 4e-3]]
         ([[-4e-3, 0.15e-3], [4e-3, 0.15e-3], [4e-3, 3e-3], [4e-3, 1e-3], [-4e-3, 3e-3]], False, "points[1]-points[2]"),
         # half model: the chain touches the symmetry line between its ends, so it meets its mirror image
         ([[0.0, 0.15e-3], [4e-3, 0.15e-3], [0.0, 2e-3], [3e-3, 3e-3], [0.0, 4e-3]], True, "mirror image"),
-        # a repeated point (found by the geometry fuzzing: four equal points passed as a cell)
+        # a repeated point: a zero-length segment, which the crossing test does not see between neighbours
         ([[-4e-3, 0.15e-3], [4e-3, 0.15e-3], [4e-3, 0.15e-3], [0.0, 3e-3]], False, "points[1] and points[2] coincide"),
         ([[0.0, 1e-3]] * 4, False, "points[0] and points[1] coincide"),
     ],
